@@ -1,0 +1,54 @@
+# EIRL developer API. `make help` lists the targets.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip --disable-pip-version-check -q
+OUT ?= eirl-out
+CARGO_TEST_FLAGS ?= --workspace --exclude eirl-py
+
+.PHONY: help demo test lint fmt rust-test bench-test wheel venv pytest bench clean
+
+help: ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
+
+demo: wheel ## set up and run the whole pipeline on the built-in 8x8 map
+	$(VENV)/bin/eirl demo --out $(OUT)
+
+test: lint rust-test bench-test wheel pytest ## everything CI checks: fmt, clippy, cargo tests, benches once, wheel, pytest
+
+lint: ## rustfmt --check and clippy -D warnings
+	cargo fmt --all --check
+	cargo clippy --workspace --all-targets -- -D warnings
+
+fmt: ## format the Rust code
+	cargo fmt --all
+
+rust-test: ## cargo tests with doctests
+	cargo test $(CARGO_TEST_FLAGS)
+
+bench-test: ## run every criterion bench once, as a test
+	cargo test -p eirl-benches --benches
+
+venv: $(VENV)/.ok
+$(VENV)/.ok: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install "maturin>=1.7,<2"
+	touch $@
+
+wheel: venv ## build the release wheel and install it (with all extras) into .venv
+	rm -rf dist
+	$(VENV)/bin/maturin build --release --out dist -q
+	$(PIP) install --force-reinstall --no-deps dist/eirl-*.whl
+	$(PIP) install "$$(ls dist/eirl-*.whl)[train,gym,test]"
+
+pytest: ## the Python test suite (no test collected is a failure)
+	cd tests && ../$(PY) -m pytest -q -p no:cacheprovider .
+
+bench: ## criterion benches and the Python comparison benchmarks
+	cargo bench -p eirl-benches
+	$(PY) benches/python/bench_env.py
+
+clean: ## remove build outputs
+	cargo clean
+	rm -rf dist $(VENV) $(OUT)

@@ -1,0 +1,2 @@
+//! Shared helpers of the EIRL criterion benches (not published).
+#![forbid(unsafe_code)]

@@ -1,0 +1,116 @@
+//! The sampling environment, mirroring Gymnasium's `reset(seed)` / `step(a)`.
+
+use crate::error::{Error, Result};
+use crate::world::GridWorld;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// What a step tells beyond observation and reward.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepInfo {
+    /// The probability of this transition under the model, `T[s, a, s']`.
+    pub prob: f64,
+    /// Whether the agent ended elsewhere than the intended move takes it: a wind push, or a
+    /// slip on slippery ice (a push into the border, which changes nothing, does not count).
+    pub deviated: bool,
+}
+
+/// The outcome of one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// The new state.
+    pub obs: usize,
+    /// The reward for the tile entered.
+    pub reward: f64,
+    /// Whether a hole or goal was entered (or the agent was already on one).
+    pub terminated: bool,
+    /// Whether the step limit was reached without termination.
+    pub truncated: bool,
+    /// Extra information.
+    pub info: StepInfo,
+}
+
+/// A sampling environment over a [`GridWorld`]: it draws every transition from the exact model.
+///
+/// Randomness is a ChaCha8 stream seeded by `reset(Some(seed))`; `reset(None)` keeps the current
+/// stream (as Gymnasium does after the first seeding).
+#[derive(Debug, Clone)]
+pub struct Env<'w> {
+    world: &'w GridWorld,
+    rng: ChaCha8Rng,
+    state: usize,
+    steps: usize,
+    started: bool,
+}
+
+impl<'w> Env<'w> {
+    /// An environment over `world`; call [`Env::reset`] before stepping.
+    pub fn new(world: &'w GridWorld) -> Self {
+        Self {
+            world,
+            rng: ChaCha8Rng::seed_from_u64(0),
+            state: world.map().start(),
+            steps: 0,
+            started: false,
+        }
+    }
+
+    /// Starts an episode at the start cell; `Some(seed)` reseeds the random stream.
+    pub fn reset(&mut self, seed: Option<u64>) -> usize {
+        if let Some(seed) = seed {
+            self.rng = ChaCha8Rng::seed_from_u64(seed);
+        }
+        self.state = self.world.map().start();
+        self.steps = 0;
+        self.started = true;
+        self.state
+    }
+
+    /// The current state.
+    pub fn state(&self) -> usize {
+        self.state
+    }
+
+    /// Steps taken in this episode.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Takes action `a` (`0 LEFT, 1 DOWN, 2 RIGHT, 3 UP`).
+    ///
+    /// # Errors
+    /// [`Error::InvalidAction`] outside `0..4`; [`Error::NotReset`] before the first reset.
+    #[inline]
+    pub fn step(&mut self, a: usize) -> Result<Step> {
+        if a >= 4 {
+            return Err(Error::InvalidAction(a as i64));
+        }
+        if !self.started {
+            return Err(Error::NotReset);
+        }
+        let s = self.state;
+        let u: f64 = self.rng.random();
+        let model = self.world.model();
+        let (s_next, prob) = model.sample_with_prob(s, a, u);
+        let map = self.world.map();
+        let intended = if map.is_terminal(s) { s } else { map.neighbor(s, crate::map::Action::ALL[a]) };
+        self.state = s_next;
+        self.steps += 1;
+        let terminated = map.is_terminal(s_next);
+        Ok(Step {
+            obs: s_next,
+            reward: self.world.reward(s, s_next),
+            terminated,
+            truncated: !terminated && self.steps >= self.world.max_steps(),
+            info: StepInfo { prob, deviated: s_next != intended },
+        })
+    }
+
+    /// Draws the next state of `(s, a)` from the model with this environment's stream, without
+    /// touching the episode (for rollouts that keep their own state).
+    #[inline]
+    pub fn sample_next(&mut self, s: usize, a: usize) -> usize {
+        let u: f64 = self.rng.random();
+        self.world.model().sample(s, a, u)
+    }
+}

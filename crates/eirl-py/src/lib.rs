@@ -1,0 +1,17 @@
+//! Python bindings of EIRL: the `eirl._eirl` extension module.
+//!
+//! The only crate that knows Python. One binding file per core crate; errors map onto the
+//! exception hierarchy of [`errors`].
+#![forbid(unsafe_code)]
+
+use pyo3::prelude::*;
+
+mod errors;
+
+/// The `eirl._eirl` extension module.
+#[pymodule]
+fn _eirl(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    errors::register(m)?;
+    Ok(())
+}

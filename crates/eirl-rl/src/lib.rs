@@ -1,0 +1,3 @@
+//! # eirl-rl — placeholder
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
