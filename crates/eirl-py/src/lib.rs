@@ -7,11 +7,19 @@
 use pyo3::prelude::*;
 
 mod errors;
+mod graph;
+mod gridworld;
+mod irl;
+mod rl;
 
 /// The `eirl._eirl` extension module.
 #[pymodule]
 fn _eirl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     errors::register(m)?;
+    gridworld::register(m)?;
+    rl::register(m)?;
+    irl::register(m)?;
+    graph::register(m)?;
     Ok(())
 }
