@@ -4,6 +4,7 @@ use crate::error::{Error, Result};
 use crate::world::GridWorld;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::ops::Deref;
 
 /// What a step tells beyond observation and reward.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -34,25 +35,28 @@ pub struct Step {
 ///
 /// Randomness is a ChaCha8 stream seeded by `reset(Some(seed))`; `reset(None)` keeps the current
 /// stream (as Gymnasium does after the first seeding).
+///
+/// `W` is how the environment holds its world: `&GridWorld` (from [`GridWorld::env`]) or an owning
+/// handle such as `Arc<GridWorld>`.
 #[derive(Debug, Clone)]
-pub struct Env<'w> {
-    world: &'w GridWorld,
+pub struct Env<W: Deref<Target = GridWorld>> {
+    world: W,
     rng: ChaCha8Rng,
     state: usize,
     steps: usize,
     started: bool,
 }
 
-impl<'w> Env<'w> {
+impl<W: Deref<Target = GridWorld>> Env<W> {
     /// An environment over `world`; call [`Env::reset`] before stepping.
-    pub fn new(world: &'w GridWorld) -> Self {
-        Self {
-            world,
-            rng: ChaCha8Rng::seed_from_u64(0),
-            state: world.map().start(),
-            steps: 0,
-            started: false,
-        }
+    pub fn new(world: W) -> Self {
+        let state = world.map().start();
+        Self { world, rng: ChaCha8Rng::seed_from_u64(0), state, steps: 0, started: false }
+    }
+
+    /// The world.
+    pub fn world(&self) -> &GridWorld {
+        &self.world
     }
 
     /// Starts an episode at the start cell; `Some(seed)` reseeds the random stream.

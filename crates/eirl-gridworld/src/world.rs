@@ -28,7 +28,6 @@ pub struct WorldParams {
     pub max_steps: Option<usize>,
 }
 
-
 /// A map with its dynamics, reward schedule, step limit and exact transition model.
 ///
 /// # Examples
@@ -141,7 +140,7 @@ impl GridWorld {
     }
 
     /// A sampling environment over this world.
-    pub fn env(&self) -> Env<'_> {
+    pub fn env(&self) -> Env<&GridWorld> {
         Env::new(self)
     }
 
