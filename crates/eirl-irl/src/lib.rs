@@ -1,7 +1,48 @@
 //! # eirl-irl — apprenticeship learning and expert demonstrations
 //!
-//! Filled by the apprenticeship-learning work (method.md §8–§9): state features, feature
-//! expectations, max-margin and projection apprenticeship learning solved with Clarabel, and
-//! demonstrations stored as MCAP.
+//! Method.md §8–§10. Symbols: a grid world with states `s ∈ 0..S`, state features
+//! `φ(s) ∈ R^k` ([`Features`]), discount `γ ∈ [0, 1)`.
+//!
+//! - **Feature expectations** `μ(π) = E[Σ_t γ^t φ(s_t)]`, `t = 0` at the start state, a terminal
+//!   state counted once and then absorbed: exactly as `Φᵀ d` with the discounted occupancy
+//!   `d = (I − γ P̃_πᵀ)⁻¹ e_start` ([`feature_expectations`]), by Monte-Carlo
+//!   ([`feature_expectations_mc`]), and empirically over trajectories, `μ_E`
+//!   ([`empirical_expectations`]).
+//! - **Max-margin** (Abbeel & Ng 2004): `max_{t, ‖w‖₂ ≤ 1} t` s.t. `wᵀμ_E ≥ wᵀμ_j + t` for the
+//!   policies found so far — an SOCP solved with Clarabel ([`max_margin`]); then `π_i` is optimal
+//!   for `R(s') = wᵀφ(s')`; stop when `t ≤ ε` ([`apprenticeship`]).
+//! - **Projection**: `w_{i+1} = μ_E − μ̄_i` with `μ̄_i` the projection of `μ_E` onto the line
+//!   through `μ̄_{i−1}` and `μ_i`, keeping the best iterate.
+//! - **Mixture**: `min ‖μ_E − Σ λ_j μ_j‖₂` over the simplex, a QP ([`nearest_mixture`]).
+//! - **Demonstrations** ([`Demonstrations`]) validated against the model, stored as MCAP
+//!   ([`write_mcap`], [`read_mcap`]); simulated operators ([`simulate_operators`]).
+//!
+//! # Examples
+//! ```
+//! use eirl_gridworld::{GridMap, GridWorld};
+//! use eirl_irl::{Demonstrations, Features, empirical_expectations};
+//! let world = GridWorld::deterministic(GridMap::builtin("8x8").unwrap()).unwrap();
+//! let demos = Demonstrations::from_actions(&world, &["RRRRRRRDDDDDDD"]).unwrap();
+//! let phi = Features::default_for(world.map());
+//! let mu_e = empirical_expectations(&phi, &demos.trajectories, 0.9).unwrap();
+//! assert_eq!(mu_e.len(), 6);
+//! ```
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
+
+mod demonstrations;
+mod error;
+mod expectations;
+mod features;
+mod max_margin;
+mod mixture;
+
+pub use demonstrations::{DemoStep, Demonstrations, Trajectory, TrajectoryMeta};
+pub use error::{Error, Result};
+pub use expectations::{
+    EXACT_TOL, Policy, discounted_occupancy, empirical_expectations, feature_expectations,
+    feature_expectations_mc,
+};
+pub use features::Features;
+pub use max_margin::{MarginSolution, max_margin};
+pub use mixture::{Mixture, nearest_mixture};
