@@ -1,3 +1,55 @@
-//! # eirl-rl — placeholder
+//! # eirl-rl — planning, learning and evaluation on the grid world
+//!
+//! Notation: states `s ∈ {0 … S−1}`, actions `a ∈ {0 LEFT, 1 DOWN, 2 RIGHT, 3 UP}`, the exact
+//! sparse model `T[s, a, s']` of [`eirl_gridworld::TransitionModel`], holes `H` and goals `G`
+//! absorbing, a reward `r(s, s') = 1{s ∉ H∪G} · r[s']` for the state entered ([`Reward`]),
+//! discount `γ`, risk value `2ℓ(s)` with `ℓ(s)` the number of hole neighbours (method.md §7).
+//!
+//! - [`value_iteration`]: `V(s) = max_a Σ_{s'} T[s, a, s'] (r(s, s') + γ V(s'))`, Gauss–Seidel
+//!   sweeps until `max |ΔV| < tol`; `Q` and the greedy policy from the final `V`.
+//! - [`q_learning`]: tabular Q-learning, `Q(s,a) += α (y − Q(s,a))` with `y = r` on entering a
+//!   terminal state and `y = r + γ max_b Q(s', b)` otherwise; ε-greedy with fixed, linear or
+//!   exponential decay ([`Epsilon`]) and a [`Behaviour`] hook (method.md §10's expert guidance).
+//! - [`astar`]: A* with the Manhattan heuristic to the nearest goal, 4 moves, holes as walls,
+//!   unit cost, fixed tie-breaking ([`AstarOptions`]); [`astar_policy`] acts closed-loop;
+//!   [`count_shortest_paths`] and [`enumerate_shortest_paths`] list the alternatives.
+//! - [`evaluate_exact`]: success, hole and truncation probabilities, `E[steps]` and `E[R]` of a
+//!   deterministic policy from the absorbing chain with the step limit honoured exactly;
+//!   [`evaluate_monte_carlo`]: the same by seeded parallel rollouts, identical for any thread
+//!   count; [`rollout`]: one seeded episode.
+//!
+//! Greedy policies break ties by the lowest action index ([`greedy_policy`]).
+//!
+//! # Examples
+//! ```
+//! use eirl_gridworld::{GridMap, GridWorld};
+//! use eirl_rl::{Reward, ViParams, evaluate_exact, value_iteration};
+//! let world = GridWorld::deterministic(GridMap::builtin("8x8").unwrap()).unwrap();
+//! let vi = value_iteration(&world, Reward::Schedule, &ViParams::default()).unwrap();
+//! let ev = evaluate_exact(&world, &vi.policy).unwrap();
+//! assert_eq!((ev.success_rate, ev.mean_steps), (1.0, 14.0));
+//! ```
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
+
+mod astar;
+mod error;
+mod evaluation;
+mod policy;
+mod q_learning;
+mod reward;
+mod shortest_paths;
+mod value_iteration;
+
+pub use astar::{
+    Astar, AstarOptions, TieBreak, astar, astar_from, astar_policy, astar_policy_with, astar_with,
+};
+pub use error::{Error, Result};
+pub use evaluation::{
+    Evaluation, MASS_CUTOFF, Outcome, Trajectory, check_policy, evaluate_exact, evaluate_monte_carlo, rollout,
+};
+pub use policy::greedy_policy;
+pub use q_learning::{Behaviour, Epsilon, QLearning, QParams, q_learning};
+pub use reward::Reward;
+pub use shortest_paths::{bfs_distance, count_shortest_paths, enumerate_shortest_paths};
+pub use value_iteration::{ValueIteration, ViParams, value_iteration};

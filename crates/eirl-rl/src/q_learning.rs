@@ -1,0 +1,226 @@
+//! Tabular Q-learning with ε-greedy exploration and a behaviour hook.
+
+use crate::error::{Result, ensure};
+use crate::policy::{argmax4, greedy_policy};
+use crate::reward::Reward;
+use eirl_gridworld::{GridWorld, Tile};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// The exploration rate over the episodes `e = 0 .. E−1`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Epsilon {
+    /// A fixed rate `ε ∈ [0, 1]`.
+    Fixed(f64),
+    /// `ε_e = start + (end − start) · e / (E − 1)`, both in `[0, 1]`.
+    Linear {
+        /// ε of the first episode.
+        start: f64,
+        /// ε of the last episode.
+        end: f64,
+    },
+    /// `ε_e = start · (end / start)^(e / (E − 1))`, both in `(0, 1]` (method.md §10: 1.0 → 0.01).
+    Exponential {
+        /// ε of the first episode.
+        start: f64,
+        /// ε of the last episode.
+        end: f64,
+    },
+}
+
+impl Epsilon {
+    /// ε of episode `e` out of `episodes`.
+    pub fn at(&self, e: usize, episodes: usize) -> f64 {
+        let x = if episodes > 1 { e as f64 / (episodes - 1) as f64 } else { 0.0 };
+        match *self {
+            Epsilon::Fixed(eps) => eps,
+            Epsilon::Linear { start, end } => start + (end - start) * x,
+            Epsilon::Exponential { start, end } => start * (end / start).powf(x),
+        }
+    }
+
+    fn check(&self) -> Result<()> {
+        let unit = |v: f64| (0.0..=1.0).contains(&v);
+        match *self {
+            Epsilon::Fixed(e) => ensure(unit(e), "epsilon", e, "an exploration rate must lie in [0, 1]"),
+            Epsilon::Linear { start, end } => {
+                ensure(unit(start), "epsilon", start, "an exploration rate must lie in [0, 1]")?;
+                ensure(unit(end), "epsilon_end", end, "an exploration rate must lie in [0, 1]")
+            }
+            Epsilon::Exponential { start, end } => {
+                let pos = |v: f64| v > 0.0 && v <= 1.0;
+                ensure(pos(start), "epsilon", start, "exponential decay needs a rate in (0, 1]")?;
+                ensure(pos(end), "epsilon_end", end, "exponential decay needs a rate in (0, 1]")
+            }
+        }
+    }
+}
+
+/// Hyperparameters of [`q_learning`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QParams {
+    /// Episodes, at least 1. Default 60,000 (method.md §10).
+    pub episodes: usize,
+    /// Learning rate `α ∈ (0, 1]`. Default 0.1 (method.md §10).
+    pub alpha: f64,
+    /// Discount `γ ∈ [0, 1]`. Default 0.9 (method.md §10).
+    pub gamma: f64,
+    /// Exploration. Default `Fixed(0.1)` (method.md §10's fixed alternative).
+    pub epsilon: Epsilon,
+    /// Seed of the ChaCha8 stream. Default 0.
+    pub seed: u64,
+    /// Step limit per episode, at least 1; `None` (default) uses the world's `max_steps()`.
+    pub max_steps: Option<usize>,
+}
+
+impl Default for QParams {
+    fn default() -> Self {
+        Self {
+            episodes: 60_000,
+            alpha: 0.1,
+            gamma: 0.9,
+            epsilon: Epsilon::Fixed(0.1),
+            seed: 0,
+            max_steps: None,
+        }
+    }
+}
+
+impl QParams {
+    /// Checks every field lies in its domain.
+    ///
+    /// # Errors
+    /// [`crate::Error::InvalidParameter`] naming the field.
+    pub fn check(&self) -> Result<()> {
+        ensure(self.episodes >= 1, "episodes", self.episodes, "at least one episode is needed")?;
+        ensure(
+            self.alpha > 0.0 && self.alpha <= 1.0,
+            "alpha",
+            self.alpha,
+            "the learning rate must lie in (0, 1]",
+        )?;
+        ensure((0.0..=1.0).contains(&self.gamma), "gamma", self.gamma, "the discount must lie in [0, 1]")?;
+        if let Some(m) = self.max_steps {
+            ensure(m >= 1, "max_steps", m, "the step limit must be at least 1")?;
+        }
+        self.epsilon.check()
+    }
+}
+
+/// A hook that may override the ε-greedy choice at each step (for example, with probability λ,
+/// the experts' action — method.md §10).
+pub trait Behaviour {
+    /// `Some(a)` (`a < 4`) takes action `a` instead of the ε-greedy choice; `None` keeps ε-greedy.
+    /// `q_row` is the current `Q(state, ·)`; `rng` is the learner's stream, so a seeded run stays
+    /// reproducible. An `a ≥ 4` is treated as `None`.
+    fn choose(&mut self, state: usize, q_row: &[f64], rng: &mut ChaCha8Rng) -> Option<usize>;
+}
+
+/// The outcome of [`q_learning`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct QLearning {
+    /// `Q(s, a)`, row-major `S × 4`.
+    pub q: Vec<f64>,
+    /// Episodes run.
+    pub episodes: usize,
+    /// Episodes that reached a goal.
+    pub successes: usize,
+    /// Steps taken over all episodes.
+    pub steps: usize,
+}
+
+impl QLearning {
+    /// The greedy policy of `q` ([`greedy_policy`]: lowest action index among exact maxima).
+    pub fn policy(&self) -> Vec<u8> {
+        greedy_policy(&self.q)
+    }
+}
+
+/// Tabular Q-learning from the start state: per step, action `a` from the behaviour hook or
+/// ε-greedy on `Q(s, ·)` (greedy ties: lowest index), `s' ~ T[s, a, ·]`, then
+///
+/// ```text
+/// Q(s, a) ← Q(s, a) + α (y − Q(s, a)),   y = r(s, s')                     if s' ∈ H∪G,
+///                                          y = r(s, s') + γ max_b Q(s', b)  otherwise.
+/// ```
+///
+/// An episode ends on a hole or goal or after the step limit (a truncation bootstraps as
+/// usual). `Q` starts at 0. Flat arrays, no allocation per step. Randomness: one ChaCha8 stream
+/// seeded with `seed`; one uniform `u` per step decides exploration (`u < ε`) and, reused as
+/// `⌊4u/ε⌋`, the random action; a transition row with a single next state draws nothing.
+///
+/// # Errors
+/// [`crate::Error::InvalidParameter`] from [`QParams::check`]; a bad per-state reward.
+///
+/// # Examples
+/// ```
+/// use eirl_gridworld::{GridMap, GridWorld, RewardSchedule};
+/// use eirl_rl::{QParams, Reward, q_learning};
+/// let world = GridWorld::deterministic(GridMap::builtin("4x4").unwrap()).unwrap()
+///     .with_reward(RewardSchedule::SHAPED).unwrap();
+/// let params = QParams { episodes: 2_000, ..Default::default() };
+/// let ql = q_learning(&world, Reward::Schedule, &params, None).unwrap();
+/// assert!(ql.successes > 1_000);
+/// ```
+pub fn q_learning(
+    world: &GridWorld,
+    reward: Reward<'_>,
+    params: &QParams,
+    mut behaviour: Option<&mut dyn Behaviour>,
+) -> Result<QLearning> {
+    params.check()?;
+    let r = reward.entry_rewards(world)?;
+    let (model, map) = (world.model(), world.map());
+    let n = world.n_states();
+    let max_steps = params.max_steps.unwrap_or_else(|| world.max_steps());
+    // 0 frozen, 1 hole, 2 goal: terminal = kind != 0.
+    let kind: Vec<u8> = map
+        .tiles()
+        .iter()
+        .map(|t| match t {
+            Tile::Hole => 1,
+            Tile::Goal => 2,
+            _ => 0,
+        })
+        .collect();
+    let (alpha, gamma) = (params.alpha, params.gamma);
+    let mut q = vec![0.0f64; n * 4];
+    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
+    let start = map.start();
+    let (mut successes, mut steps) = (0usize, 0usize);
+    for e in 0..params.episodes {
+        let eps = params.epsilon.at(e, params.episodes);
+        let mut s = start;
+        for _ in 0..max_steps {
+            let row = &q[s * 4..s * 4 + 4];
+            let hooked = match behaviour.as_mut() {
+                Some(b) => b.choose(s, row, &mut rng).filter(|&a| a < 4),
+                None => None,
+            };
+            let a = match hooked {
+                Some(a) => a,
+                None => {
+                    let u: f64 = rng.random();
+                    if u < eps { ((u / eps * 4.0) as usize).min(3) } else { argmax4(row) }
+                }
+            };
+            let (next, _) = model.row(s, a);
+            let s_next = if next.len() == 1 { next[0] as usize } else { model.sample(s, a, rng.random()) };
+            let k = kind[s_next];
+            let mut target = r[s_next];
+            if k == 0 {
+                let nr = &q[s_next * 4..s_next * 4 + 4];
+                target += gamma * nr[0].max(nr[1]).max(nr[2]).max(nr[3]);
+            }
+            let qa = &mut q[s * 4 + a];
+            *qa += alpha * (target - *qa);
+            steps += 1;
+            s = s_next;
+            if k != 0 {
+                successes += usize::from(k == 2);
+                break;
+            }
+        }
+    }
+    Ok(QLearning { q, episodes: params.episodes, successes, steps })
+}
