@@ -1,5 +1,40 @@
-"""EIRL: EEG-based inverse reinforcement learning for safe, human-like path planning."""
+"""EIRL: EEG-based inverse reinforcement learning for safe, human-like path planning.
 
-from ._eirl import EirlError, __version__
+The engines are Rust (the ``eirl._eirl`` extension); this package re-exports them.
+"""
 
-__all__ = ["EirlError", "__version__"]
+from ._eirl import (
+    DecoderError,
+    DemonstrationError,
+    EirlError,
+    GridMap,
+    GridWorld,
+    GridWorldError,
+    InvalidInputError,
+    MapError,
+    McapError,
+    ModelFileError,
+    PlanningError,
+    SolverError,
+    WindowError,
+    __version__,
+    path_risk,
+)
+
+__all__ = [
+    "DecoderError",
+    "DemonstrationError",
+    "EirlError",
+    "GridMap",
+    "GridWorld",
+    "GridWorldError",
+    "InvalidInputError",
+    "MapError",
+    "McapError",
+    "ModelFileError",
+    "PlanningError",
+    "SolverError",
+    "WindowError",
+    "__version__",
+    "path_risk",
+]
