@@ -35,6 +35,7 @@ mod error;
 mod expectations;
 mod features;
 mod max_margin;
+mod mcap_io;
 mod mixture;
 
 pub use demonstrations::{DemoStep, Demonstrations, Trajectory, TrajectoryMeta};
@@ -45,4 +46,5 @@ pub use expectations::{
 };
 pub use features::Features;
 pub use max_margin::{MarginSolution, max_margin};
+pub use mcap_io::{EPISODE_TOPIC, STEP_TOPIC, from_mcap_bytes, read_mcap, to_mcap_bytes, write_mcap};
 pub use mixture::{Mixture, nearest_mixture};
