@@ -7,7 +7,7 @@ PIP := $(PY) -m pip --disable-pip-version-check -q
 OUT ?= eirl-out
 CARGO_TEST_FLAGS ?= --workspace --exclude eirl-py
 
-.PHONY: help demo test lint fmt rust-test bench-test wheel venv pytest bench clean
+.PHONY: help demo test lint fmt rust-test bench-test wheel venv stubtest pytest bench clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -15,7 +15,7 @@ help: ## list the targets
 demo: wheel ## set up and run the whole pipeline on the built-in 8x8 map
 	$(VENV)/bin/eirl demo --out $(OUT)
 
-test: lint rust-test bench-test wheel pytest ## everything CI checks: fmt, clippy, cargo tests, benches once, wheel, pytest
+test: lint rust-test bench-test wheel stubtest pytest ## everything CI checks: fmt, clippy, cargo tests, benches once, wheel, stubs, pytest
 
 lint: ## rustfmt --check and clippy -D warnings
 	cargo fmt --all --check
@@ -41,6 +41,9 @@ wheel: venv ## build the release wheel and install it (with all extras) into .ve
 	$(VENV)/bin/maturin build --release --out dist -q
 	$(PIP) install --force-reinstall --no-deps dist/eirl-*.whl
 	$(PIP) install "$$(ls dist/eirl-*.whl)[train,gym,test]"
+
+stubtest: ## check the hand-written .pyi stubs against the built module
+	$(PY) -m mypy.stubtest eirl._eirl --allowlist python/stubtest-allowlist.txt
 
 pytest: ## the Python test suite (no test collected is a failure)
 	cd tests && ../$(PY) -m pytest -q -p no:cacheprovider .
