@@ -1,7 +1,51 @@
 //! # eirl-graph — WNFG graphs and the sparse SSGCNet decoder
 //!
-//! Filled by the decoder work (method.md §1–§5): the weighted neighbourhood-field graph of a
-//! 256-sample EEG window and the ADMM-pruned SSGCNet decoder run with sparse kernels.
-//! This crate knows nothing of grids or reinforcement learning.
+//! The EEG side of EIRL (method.md §1–§5), with no RL and no Python.
+//!
+//! **The graph.** For a window x ∈ ℝᴺ (N = 256 samples of Bonn EEG, or its magnitude spectrum
+//! |FFT(x)| in the frequency domain) and a neighbourhood field n (default 10), the weighted
+//! neighbourhood-field graph (WNFG) has one node per sample and the edges
+//!
+//! ```text
+//! A_ij = (x_i − x_j) / |i − j|      for 1 ≤ |i − j| ≤ n       (antisymmetric, no self-loops)
+//! ```
+//!
+//! — at most 2n nonzeros per row, O(N·n) in all. [`wnfg`] returns it as a [`Csr`] matrix.
+//!
+//! **The graph convolution** of SSGCNet is h = θᵀA for a learned θ ∈ ℝᴺ. [`graph_conv`] computes
+//! it fused, in O(N·n), without any matrix:
+//! `h_j = Σ_{1≤k≤n} [θ_{j−k}(x_{j−k} − x_j) + θ_{j+k}(x_{j+k} − x_j)] / k` (terms outside 0…N−1
+//! omitted).
+//!
+//! **The decoder.** [`Decoder`] loads a model file exported from torch (safetensors plus JSON
+//! metadata, see [`model_file`]), folds each eval-mode BatchNorm into the conv or linear layer
+//! before it (W ← s·W, b ← s·(b − μ) + β with s = γ/√(σ² + ε)), and runs
+//! h → 4 × [Conv1d → ReLU → MaxPool(2)] → Linear → ReLU → Linear, the convolutions as lists of
+//! nonzero taps (so ADMM-pruned weights cost nothing) and the linear layers dense or CSR by their
+//! density. [`Decoder::predict`] classifies one window; [`Decoder::predict_batch`] a batch in
+//! parallel with rayon.
+//!
+//! ```no_run
+//! let decoder = eirl_graph::Decoder::load("models/abcd-p0.6/decoder.safetensors")?;
+//! let class = decoder.predict(&vec![0.0; decoder.window()])?;
+//! # Ok::<(), eirl_graph::Error>(())
+//! ```
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
+
+mod batchnorm;
+mod conv;
+mod decoder;
+mod domain;
+mod error;
+mod graph_conv;
+mod linear;
+pub mod model_file;
+mod wnfg;
+
+pub use decoder::{CONV_BLOCKS, Decoder, HIDDEN, LoadOptions, Workspace};
+pub use domain::{Domain, Spectrum, spectrum};
+pub use error::{Error, Result};
+pub use graph_conv::graph_conv;
+pub use model_file::{DecoderInfo, Scaling};
+pub use wnfg::{Csr, wnfg};

@@ -1,0 +1,223 @@
+"""The ``eirl train-decoder`` command: cross-validation, the pruning sweep and the exported model.
+
+Registered by :func:`add_parser` on the ``eirl`` command's subparsers; :func:`train_decoder` runs it.
+Writes into ``--out``: ``metrics.json`` (every table, the settings and the command),
+``cv_table.md``, ``accuracy_vs_pruning.png`` (the paper's Fig. 8) and, unless ``--export-rate
+none``, ``decoder.safetensors`` (trained on all windows of the task at that rate) and
+``dense.safetensors`` (its dense pre-trained model, for the size comparison) and
+``final_state.pt`` (both torch state dicts).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+
+def _default_data() -> str:
+    return os.environ.get("EIRL_BONN_DIR", str(Path("..") / "shared" / "data" / "bonn"))
+
+
+def _rates(text: str) -> list[float]:
+    if text == "all":
+        from .sweep import RATES
+
+        return list(RATES)
+    try:
+        return [float(r) for r in text.split(",") if r]
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"bad pruning rates {text!r}: {e}") from e
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Registers ``train-decoder`` on an argparse ``subparsers`` object; returns its parser."""
+    p = subparsers.add_parser(
+        "train-decoder",
+        help="train SSGCNet on Bonn EEG with ADMM pruning: CV tables, sweep figure, exported model",
+        description=__doc__,
+    )
+    p.add_argument("--data", default=_default_data(), help="Bonn root folder (env EIRL_BONN_DIR)")
+    p.add_argument("--task", default="ABCD", choices=["A-E", "B-E", "C-E", "D-E", "ABCD", "ABCDE"])
+    p.add_argument("--rates", type=_rates, default=[0.6], help="comma list of pruning rates, or 'all'")
+    p.add_argument("--protocols", default="window,segment", help="comma list of window, segment")
+    p.add_argument("--folds", type=int, default=5)
+    p.add_argument("--fold-limit", type=int, default=None, help="run only the first folds (smoke runs)")
+    p.add_argument("--recordings-per-set", type=int, default=100, help="subset of each set (smoke runs)")
+    p.add_argument("--epochs-dense", type=int, default=30)
+    p.add_argument("--epochs-admm", type=int, default=30)
+    p.add_argument("--epochs-retrain", type=int, default=30)
+    p.add_argument("--lr", type=float, default=1.5e-3)
+    p.add_argument("--batch", type=int, default=32)
+    p.add_argument("--rho", type=float, default=1e-2)
+    p.add_argument("--rho-growth", type=float, default=1.0)
+    p.add_argument("--n", type=int, default=10, help="neighbourhood field of the WNFG")
+    p.add_argument("--domain", default="time", choices=["time", "freq"])
+    p.add_argument("--scaling", default="raw", choices=["raw", "standardize"])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--export-rate", default="0.6", help="rate of the exported model, or 'none'")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(handler=train_decoder)
+    return p
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+
+
+def _table_md(results: dict[str, Any], task: str) -> str:
+    lines = [
+        f"# {task}: five-fold CV, final-epoch test accuracy (mean ± std over folds)",
+        "",
+        "| rate | " + " | ".join(results) + " | nonzero / total |",
+        "|---|" + "---|" * (len(results) + 1),
+    ]
+    keys = list(next(iter(results.values()))["table"])
+    for key in keys:
+        cells = []
+        nz = None
+        for res in results.values():
+            row = res["table"][key]
+            cells.append(f"{100 * row['accuracy_mean']:.1f} ± {100 * row['accuracy_std']:.1f} %")
+            nz = row["nonzero_total"] or nz
+        nzs = f"{nz[0]} / {nz[1]}" if nz else "dense"
+        lines.append(f"| {key} | " + " | ".join(cells) + f" | {nzs} |")
+    return "\n".join(lines) + "\n"
+
+
+def _figure(results: dict[str, Any], task: str, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for protocol, res in results.items():
+        keys = [k for k in res["table"] if k != "dense"]
+        rates = [float(k) for k in keys]
+        mean = [100 * res["table"][k]["accuracy_mean"] for k in keys]
+        std = [100 * res["table"][k]["accuracy_std"] for k in keys]
+        ax.errorbar(rates, mean, yerr=std, marker="o", capsize=3, label=f"{protocol} protocol")
+        ax.axhline(100 * res["table"]["dense"]["accuracy_mean"], ls=":", lw=1, color=ax.lines[-1].get_color())
+    ax.set_xlabel("pruning rate p")
+    ax.set_ylabel("test accuracy (%)")
+    ax.set_title(f"SSGCNet on Bonn {task}: accuracy against pruning rate")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".png", dir=path.parent)
+    os.close(fd)
+    fig.savefig(tmp, dpi=120)
+    os.chmod(tmp, 0o644)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def train_decoder(args: argparse.Namespace) -> int:
+    """Runs the command; returns the exit status."""
+    import torch
+
+    from .bonn import load_task
+    from .export import export
+    from .sweep import TrainParams, cross_validate, prune, train_dense
+
+    torch.set_num_threads(args.threads)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    params = TrainParams(
+        epochs_dense=args.epochs_dense,
+        epochs_admm=args.epochs_admm,
+        epochs_retrain=args.epochs_retrain,
+        lr=args.lr,
+        batch=args.batch,
+        rho=args.rho,
+        rho_growth=args.rho_growth,
+        n=args.n,
+        domain=args.domain,
+        scaling=args.scaling,
+        seed=args.seed,
+        progress=not args.no_progress,
+    )
+    params.check()
+    export_rate = None if args.export_rate == "none" else float(args.export_rate)
+    data = load_task(args.data, args.task, args.recordings_per_set)
+    started = time.time()
+    results = {}
+    for protocol in [s for s in args.protocols.split(",") if s]:
+        results[protocol] = cross_validate(
+            data.windows, data.labels, data.recordings, protocol, args.rates, params, args.folds, args.fold_limit
+        )
+    cv_seconds = time.time() - started
+    metrics: dict[str, Any] = {
+        "task": args.task,
+        "command": "eirl train-decoder " + shlex.join(sys.argv[2:] if len(sys.argv) > 2 else []),
+        "settings": params.settings(),
+        "folds": args.folds,
+        "fold_limit": args.fold_limit,
+        "recordings_per_set": args.recordings_per_set,
+        "rates": args.rates,
+        "windows": int(len(data.labels)),
+        "class_names": data.class_names,
+        "cv": {p: {"table": r["table"], "folds_run": r["folds_run"]} for p, r in results.items()},
+        "cv_seconds": cv_seconds,
+    }
+    if export_rate is not None:
+        classes = len(data.class_names)
+        x, y = torch.from_numpy(data.windows), torch.from_numpy(data.labels)
+        dense, ld = train_dense(x, y, classes, params, params.seed * 1000 + 999)
+        model, lp = prune(dense, x, y, export_rate, params, params.seed * 1000 + 998)
+        key = f"{export_rate:g}"
+        model_metrics = {
+            "cv": {p: {k: v for k, v in r["table"].get(key, {}).items()} for p, r in results.items()},
+            "trained_on": "all windows of the task",
+            "settings": params.settings(),
+            "final_losses": {"dense": ld, **lp},
+        }
+        cm = None
+        for protocol in ("segment", "window"):
+            if protocol in results and key in results[protocol]["table"]:
+                cm = results[protocol]["table"][key]["confusion"]
+                model_metrics["confusion_protocol"] = protocol
+                break
+        model_metrics["confusion"] = cm
+        common = {"task": args.task, "class_names": data.class_names}
+        torch.save({"dense": dense.state_dict(), "pruned": model.state_dict()}, out / "final_state.pt")
+        export(dense, out / "dense.safetensors", pruning_rate=0.0, metrics={}, **common)
+        export(model, out / "decoder.safetensors", pruning_rate=export_rate, metrics=model_metrics, **common)
+        metrics["export"] = {
+            "rate": export_rate,
+            "final_losses": model_metrics["final_losses"],
+            "bytes_dense": (out / "dense.safetensors").stat().st_size,
+            "bytes_pruned": (out / "decoder.safetensors").stat().st_size,
+        }
+    metrics["seconds"] = time.time() - started
+    _atomic_write(out / "metrics.json", json.dumps(metrics, indent=1) + "\n")
+    _atomic_write(out / "cv_table.md", _table_md(results, args.task))
+    _figure(results, args.task, out / "accuracy_vs_pruning.png")
+    print(_table_md(results, args.task))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Runs ``train-decoder`` standalone (``python -m eirl.train.cli ...``)."""
+    parser = argparse.ArgumentParser(prog="eirl")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_parser(sub)
+    args = parser.parse_args(argv)
+    return int(args.handler(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
