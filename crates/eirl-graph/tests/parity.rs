@@ -2,6 +2,7 @@
 //! `make_fixture.py`): the decoder's logits equal torch's eval-mode logits within 1e-4, relative to
 //! the largest logit magnitude of the window; on synthetic windows always, and on real Bonn windows
 //! when the data is present (`EIRL_BONN_DIR` or `../shared/data/bonn`).
+#![expect(clippy::unwrap_used, reason = "test helpers fail loudly on a broken fixture")]
 
 use std::path::PathBuf;
 
