@@ -7,7 +7,9 @@ pub enum Error {
     /// An error of the grid world (bad map, state, action or parameter).
     #[error(transparent)]
     GridWorld(#[from] eirl_gridworld::Error),
-    // RL-VARIANT
+    /// An error of the reinforcement-learning solvers.
+    #[error(transparent)]
+    Rl(#[from] eirl_rl::Error),
     /// A parameter outside its domain.
     #[error("invalid parameter `{name}` = {value}: {why}")]
     InvalidParameter {

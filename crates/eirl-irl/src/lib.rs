@@ -30,6 +30,7 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+mod apprenticeship;
 mod demonstrations;
 mod error;
 mod expectations;
@@ -38,6 +39,9 @@ mod max_margin;
 mod mcap_io;
 mod mixture;
 
+pub use apprenticeship::{
+    ApprenticeshipParams, ApprenticeshipReport, InnerSolver, Method, Status, apprenticeship,
+};
 pub use demonstrations::{DemoStep, Demonstrations, Trajectory, TrajectoryMeta};
 pub use error::{Error, Result};
 pub use expectations::{
