@@ -1,0 +1,188 @@
+//! Exact evaluation against brute-force enumeration and Monte-Carlo; thread-count invariance.
+
+use eirl_gridworld::{Dynamics, GridMap, GridWorld, RewardSchedule, Tile, WorldParams};
+use eirl_rl::{
+    Error, Evaluation, Outcome, Reward, ViParams, astar, astar_policy, evaluate_exact, evaluate_monte_carlo,
+    rollout, value_iteration,
+};
+
+fn world(map: GridMap, dynamics: Dynamics, max_steps: Option<usize>) -> GridWorld {
+    GridWorld::new(map, WorldParams { dynamics, reward: RewardSchedule::SHAPED, max_steps })
+        .expect("valid world")
+}
+
+/// Every trajectory enumerated recursively: (success, hole, truncation, E[steps], E[risk]).
+fn brute_force(w: &GridWorld, policy: &[u8]) -> [f64; 5] {
+    /// `at` = (state, steps so far, probability, risk so far).
+    fn go(w: &GridWorld, pi: &[u8], risk: &[f64], at: (usize, usize, f64, f64), acc: &mut [f64; 5]) {
+        let (s, t, p, r) = at;
+        match w.map().tile(s) {
+            Tile::Goal | Tile::Hole => {
+                acc[if w.map().tile(s) == Tile::Goal { 0 } else { 1 }] += p;
+                acc[3] += p * t as f64;
+                acc[4] += p * r;
+                return;
+            }
+            _ if t == w.max_steps() => {
+                acc[2] += p;
+                acc[3] += p * t as f64;
+                acc[4] += p * r;
+                return;
+            }
+            _ => {}
+        }
+        let (next, prob) = w.model().row(s, usize::from(pi[s]));
+        for (&s2, &q) in next.iter().zip(prob) {
+            let s2 = s2 as usize;
+            go(w, pi, risk, (s2, t + 1, p * q, r + risk[s2]), acc);
+        }
+    }
+    let risk = w.map().risk_values();
+    let mut acc = [0.0; 5];
+    let s0 = w.map().start();
+    go(w, policy, &risk, (s0, 0, 1.0, risk[s0]), &mut acc);
+    acc
+}
+
+fn fields(e: &Evaluation) -> [f64; 5] {
+    [e.success_rate, e.hole_rate, e.truncation_rate, e.mean_steps, e.mean_risk]
+}
+
+#[test]
+fn exact_equals_brute_force_with_a_short_step_limit() {
+    let map = GridMap::builtin("4x4").unwrap();
+    for dynamics in [Dynamics::slippery(1.0 / 3.0, 0.0), Dynamics::slippery(0.8, 0.3), Dynamics::windy(0.2)] {
+        for limit in [1, 3, 6] {
+            let w = world(map.clone(), dynamics, Some(limit));
+            let pi = value_iteration(&w, Reward::Schedule, &ViParams::default()).unwrap().policy;
+            let exact = evaluate_exact(&w, &pi).unwrap();
+            let bf = brute_force(&w, &pi);
+            for (a, b) in fields(&exact).iter().zip(bf) {
+                assert!((a - b).abs() < 1e-12, "{dynamics:?} limit {limit}: {exact:?} vs {bf:?}");
+            }
+            let total = exact.success_rate + exact.hole_rate + exact.truncation_rate;
+            assert!((total - 1.0).abs() < 1e-12);
+        }
+    }
+}
+
+fn within_4_se(exact: &Evaluation, mc: &Evaluation) {
+    let pairs = [
+        (exact.success_rate, mc.success_rate, mc.success_se),
+        (exact.hole_rate, mc.hole_rate, mc.hole_se),
+        (exact.mean_steps, mc.mean_steps, mc.steps_se),
+        (exact.mean_risk, mc.mean_risk, mc.risk_se),
+    ];
+    for (e, m, se) in pairs {
+        let se = se.expect("monte-carlo reports standard errors");
+        assert!((e - m).abs() <= 4.0 * se + 1e-12, "exact {exact:?}\nmc {mc:?}");
+    }
+}
+
+#[test]
+fn exact_agrees_with_monte_carlo_on_slippery_and_windy_maps() {
+    for name in ["4x4", "8x8"] {
+        let map = GridMap::builtin(name).unwrap();
+        for dynamics in
+            [Dynamics::slippery(1.0 / 3.0, 0.1), Dynamics::windy(0.3), Dynamics::slippery(0.8, 0.2)]
+        {
+            let w = world(map.clone(), dynamics, None);
+            let vi = value_iteration(&w, Reward::Schedule, &ViParams::default()).unwrap().policy;
+            for pi in [vi, astar_policy(&map)] {
+                let exact = evaluate_exact(&w, &pi).unwrap();
+                assert!(exact.rollouts.is_none() && exact.success_se.is_none());
+                let mc = evaluate_monte_carlo(&w, &pi, 20_000, 7).unwrap();
+                assert_eq!(mc.rollouts, Some(20_000));
+                within_4_se(&exact, &mc);
+            }
+        }
+    }
+}
+
+#[test]
+fn monte_carlo_is_the_same_for_any_thread_count() {
+    let w = world(GridMap::builtin("8x8").unwrap(), Dynamics::slippery(0.8, 0.2), None);
+    let pi = astar_policy(w.map());
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| evaluate_monte_carlo(&w, &pi, 5_000, 42).unwrap())
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(3));
+    assert_ne!(one, evaluate_monte_carlo(&w, &pi, 5_000, 43).unwrap());
+}
+
+#[test]
+fn deterministic_path_risk_and_truncation() {
+    let map = GridMap::builtin("8x8").unwrap();
+    let w = world(map.clone(), Dynamics::default(), None);
+    let ev = evaluate_exact(&w, &astar_policy(&map)).unwrap();
+    let path_risk = map.path_risk(&astar(&map).unwrap()).unwrap().total;
+    assert_eq!(fields(&ev), [1.0, 0.0, 0.0, 14.0, path_risk]);
+    // Standing still next to a hole until the limit: every one of the 101 occupied cells counts.
+    let tiny = GridMap::from_rows(&["SH", "FG"]).unwrap();
+    let w = world(tiny, Dynamics::default(), None);
+    let stay = [3u8, 0, 0, 0];
+    let ev = evaluate_exact(&w, &stay).unwrap();
+    assert_eq!(fields(&ev), [0.0, 0.0, 1.0, 100.0, 202.0]);
+    let mc = evaluate_monte_carlo(&w, &stay, 10, 0).unwrap();
+    assert_eq!(fields(&mc), [0.0, 0.0, 1.0, 100.0, 202.0]);
+    // Stepping right falls at once: risk of the start and of the hole (level 0: no hole next to it).
+    let ev = evaluate_exact(&w, &[2, 0, 0, 0]).unwrap();
+    assert_eq!(fields(&ev), [0.0, 1.0, 0.0, 1.0, 2.0]);
+}
+
+#[test]
+fn rollout_matches_the_env_step_for_step() {
+    let w = world(GridMap::builtin("8x8").unwrap(), Dynamics::slippery(1.0 / 3.0, 0.2), None);
+    let pi = astar_policy(w.map());
+    for seed in 0..20 {
+        let t = rollout(&w, &pi, seed).unwrap();
+        let mut env = w.env();
+        let mut s = env.reset(Some(seed));
+        let mut states = vec![s];
+        loop {
+            let step = env.step(usize::from(pi[s])).unwrap();
+            s = step.obs;
+            states.push(s);
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+        assert_eq!(t.states, states);
+        assert_eq!(t.actions.len(), t.states.len() - 1);
+        let last = *t.states.last().unwrap();
+        let expect = match w.map().tile(last) {
+            Tile::Goal => Outcome::Goal,
+            Tile::Hole => Outcome::Hole,
+            _ => Outcome::Truncated,
+        };
+        assert_eq!(t.outcome, expect);
+    }
+}
+
+#[test]
+fn large_map_stops_early_once_the_mass_is_gone() {
+    let map = GridMap::random(64, 0.9, 1).unwrap();
+    let w = world(map.clone(), Dynamics::slippery(0.8, 0.1), None);
+    let ev = evaluate_exact(&w, &astar_policy(&map)).unwrap();
+    assert!(ev.unresolved < eirl_rl::MASS_CUTOFF);
+    let total = ev.success_rate + ev.hole_rate + ev.truncation_rate + ev.unresolved;
+    assert!((total - 1.0).abs() < 1e-9, "{ev:?}");
+}
+
+#[test]
+fn bad_policies_are_typed_errors() {
+    let w = world(GridMap::builtin("4x4").unwrap(), Dynamics::default(), None);
+    assert_eq!(evaluate_exact(&w, &[0; 15]), Err(Error::PolicyLength { expected: 16, got: 15 }));
+    let mut pi = [0u8; 16];
+    pi[3] = 4;
+    assert_eq!(evaluate_exact(&w, &pi), Err(Error::PolicyAction { state: 3, action: 4 }));
+    assert!(evaluate_monte_carlo(&w, &pi, 10, 0).is_err());
+    assert!(rollout(&w, &pi, 0).is_err());
+    assert!(matches!(
+        evaluate_monte_carlo(&w, &[0; 16], 0, 0),
+        Err(Error::InvalidParameter { name: "rollouts", .. })
+    ));
+}

@@ -1,0 +1,124 @@
+//! Value iteration against an independent dense computation (nalgebra), and its errors.
+#![expect(clippy::unwrap_used, reason = "the test helpers fail loudly on a bad fixture")]
+
+use eirl_gridworld::{Dynamics, GridMap, GridWorld, RewardSchedule, WorldParams};
+use eirl_rl::{Error, Reward, ViParams, greedy_policy, value_iteration};
+use nalgebra::{DMatrix, DVector};
+
+fn world(name: &str, dynamics: Dynamics, reward: RewardSchedule) -> GridWorld {
+    GridWorld::new(GridMap::builtin(name).unwrap(), WorldParams { dynamics, reward, max_steps: None })
+        .unwrap()
+}
+
+/// Solves `(I − γ P_π) v = r_π` densely for policy `pi` with entry rewards `r` (0 on terminal
+/// self-loops): the exact value of `pi`, computed without the sparse model's iteration.
+fn policy_value(world: &GridWorld, r: &[f64], pi: &[u8], gamma: f64) -> (Vec<f64>, Vec<f64>) {
+    let n = world.n_states();
+    let dense = world.model().to_dense(1 << 30).unwrap();
+    let t = |s: usize, a: usize, s2: usize| dense[(s * 4 + a) * n + s2];
+    let rew = |s: usize, s2: usize| if world.map().is_terminal(s) { 0.0 } else { r[s2] };
+    let mut m = DMatrix::<f64>::identity(n, n);
+    let mut b = DVector::<f64>::zeros(n);
+    for s in 0..n {
+        let a = usize::from(pi[s]);
+        for s2 in 0..n {
+            m[(s, s2)] -= gamma * t(s, a, s2);
+            b[s] += t(s, a, s2) * rew(s, s2);
+        }
+    }
+    let v = m.lu().solve(&b).unwrap();
+    // The one-step lookahead of v under every action.
+    let mut q = vec![0.0; n * 4];
+    for s in 0..n {
+        for a in 0..4 {
+            q[s * 4 + a] = (0..n).map(|s2| t(s, a, s2) * (rew(s, s2) + gamma * v[s2])).sum();
+        }
+    }
+    (v.iter().copied().collect(), q)
+}
+
+fn check_against_dense(world: &GridWorld, reward: Reward<'_>, gamma: f64) {
+    let params = ViParams { gamma, ..Default::default() };
+    let vi = value_iteration(world, reward, &params).unwrap();
+    let r: Vec<f64> = match reward {
+        Reward::Schedule => world.state_rewards().to_vec(),
+        Reward::PerState(r) => r.to_vec(),
+    };
+    let (v, q) = policy_value(world, &r, &vi.policy, gamma);
+    let scale = r.iter().fold(1.0f64, |m, x| m.max(x.abs())) / (1.0 - gamma);
+    let tol = 1e-7 * scale;
+    for s in 0..world.n_states() {
+        // V* equals the exact value of its greedy policy ...
+        assert!((vi.values[s] - v[s]).abs() < tol, "state {s}: vi {} dense {}", vi.values[s], v[s]);
+        // ... and that policy is greedy with respect to its own exact value (Bellman optimality).
+        let best = q[s * 4..s * 4 + 4].iter().fold(f64::NEG_INFINITY, |m, &x| m.max(x));
+        assert!((best - v[s]).abs() < tol, "state {s} is not optimal: {best} vs {}", v[s]);
+        for a in 0..4 {
+            assert!((vi.q[s * 4 + a] - q[s * 4 + a]).abs() < tol);
+        }
+    }
+    assert!(vi.residual < params.tol);
+}
+
+#[test]
+fn matches_dense_policy_evaluation() {
+    for dynamics in [Dynamics::default(), Dynamics::slippery(1.0 / 3.0, 0.0), Dynamics::slippery(0.8, 0.2)] {
+        for reward in [RewardSchedule::default(), RewardSchedule::SHAPED] {
+            for name in ["4x4", "8x8"] {
+                let w = world(name, dynamics, reward);
+                check_against_dense(&w, Reward::Schedule, 0.9);
+                check_against_dense(&w, Reward::Schedule, 0.99);
+            }
+        }
+    }
+}
+
+#[test]
+fn per_state_reward_matches_dense() {
+    let w = world("8x8", Dynamics::windy(0.2), RewardSchedule::default());
+    let r: Vec<f64> = (0..w.n_states()).map(|s| ((s * 37) % 11) as f64 / 5.0 - 1.0).collect();
+    check_against_dense(&w, Reward::PerState(&r), 0.9);
+}
+
+#[test]
+fn deterministic_values_are_discounted_path_lengths() {
+    let w = world("8x8", Dynamics::default(), RewardSchedule::default());
+    let vi = value_iteration(&w, Reward::Schedule, &ViParams::default()).unwrap();
+    // 14 moves to the goal: the reward 1 arrives on the 14th, discounted 13 times.
+    assert!((vi.values[0] - 0.9f64.powi(13)).abs() < 1e-9);
+    assert_eq!(vi.policy, greedy_policy(&vi.q));
+    assert_eq!(vi.values[63], 0.0);
+}
+
+#[test]
+fn bad_input_is_a_typed_error() {
+    let w = world("4x4", Dynamics::default(), RewardSchedule::default());
+    let bad = |p: ViParams| value_iteration(&w, Reward::Schedule, &p).unwrap_err();
+    assert!(matches!(
+        bad(ViParams { gamma: 1.5, ..Default::default() }),
+        Error::InvalidParameter { name: "gamma", .. }
+    ));
+    assert!(matches!(
+        bad(ViParams { gamma: f64::NAN, ..Default::default() }),
+        Error::InvalidParameter { .. }
+    ));
+    assert!(matches!(
+        bad(ViParams { tol: 0.0, ..Default::default() }),
+        Error::InvalidParameter { name: "tol", .. }
+    ));
+    assert!(matches!(bad(ViParams { max_iter: 0, ..Default::default() }), Error::InvalidParameter { .. }));
+    assert!(matches!(
+        bad(ViParams { gamma: 0.999, max_iter: 3, ..Default::default() }),
+        Error::NotConverged { iterations: 3, .. }
+    ));
+    let short = vec![0.0; 3];
+    assert!(matches!(
+        value_iteration(&w, Reward::PerState(&short), &ViParams::default()),
+        Err(Error::GridWorld(eirl_gridworld::Error::BadVector { .. }))
+    ));
+    let mut nan = vec![0.0; 16];
+    nan[4] = f64::NAN;
+    assert!(value_iteration(&w, Reward::PerState(&nan), &ViParams::default()).is_err());
+    let msg = bad(ViParams { gamma: -0.1, ..Default::default() }).to_string();
+    assert!(msg.contains("gamma") && msg.contains("-0.1"), "{msg}");
+}
