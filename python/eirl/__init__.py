@@ -4,6 +4,7 @@ The engines are Rust (the ``eirl._eirl`` extension); this package re-exports the
 """
 
 from ._eirl import (
+    Decoder,
     DecoderError,
     DemonstrationError,
     EirlError,
@@ -18,10 +19,13 @@ from ._eirl import (
     SolverError,
     WindowError,
     __version__,
+    graph_conv,
     path_risk,
+    wnfg,
 )
 
 __all__ = [
+    "Decoder",
     "DecoderError",
     "DemonstrationError",
     "EirlError",
@@ -36,5 +40,7 @@ __all__ = [
     "SolverError",
     "WindowError",
     "__version__",
+    "graph_conv",
     "path_risk",
+    "wnfg",
 ]

@@ -1,8 +1,381 @@
-//! Bindings of `eirl-rl`.
+//! Bindings of `eirl-rl`: A*, value iteration, Q-learning and policy evaluation.
+//!
+//! Arrays: values and Q tables are float64 (Q of shape `S × 4`), policies int64 (one action
+//! `0 LEFT, 1 DOWN, 2 RIGHT, 3 UP` per state). Every long call runs with the GIL released.
 
+use crate::errors::err;
+use crate::gridworld::{PyGridMap, PyGridWorld, gridworld_err};
+use eirl_gridworld::Action;
+use eirl_rl::{AstarOptions, Epsilon, Error, Evaluation, Outcome, QLearning, QParams, Reward, ViParams};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 
-/// Registers this crate's classes, functions and exceptions on the module.
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+/// Converts an `eirl-rl` error to its Python class: bad input → `InvalidInputError` (or the grid
+/// world's class), no path or no convergence → `PlanningError`.
+pub(crate) fn rl_err(e: Error) -> PyErr {
+    match e {
+        Error::GridWorld(g) => gridworld_err(g),
+        Error::Unreachable { .. } | Error::NotConverged { .. } => {
+            Python::attach(|py| err(py, "PlanningError", e))
+        }
+        _ => Python::attach(|py| err(py, "InvalidInputError", e)),
+    }
+}
+
+fn invalid(py: Python<'_>, msg: impl std::fmt::Display) -> PyErr {
+    err(py, "InvalidInputError", msg)
+}
+
+/// A policy given as integers, checked to be actions `0..4` (length is checked by the callee).
+pub(crate) fn policy_from(policy: Vec<i64>) -> PyResult<Vec<u8>> {
+    policy
+        .iter()
+        .enumerate()
+        .map(|(s, &a)| {
+            u8::try_from(a).ok().filter(|&a| a < 4).ok_or(Error::PolicyAction { state: s, action: a })
+        })
+        .collect::<Result<Vec<u8>, Error>>()
+        .map_err(rl_err)
+}
+
+fn policy_array<'py>(py: Python<'py>, policy: &[u8]) -> Bound<'py, PyArray1<i64>> {
+    policy.iter().map(|&a| i64::from(a)).collect::<Vec<i64>>().into_pyarray(py)
+}
+
+/// A move order such as `"LDRU"` (the default): the four letters `L D R U`, each once.
+fn order_from(py: Python<'_>, order: &str) -> PyResult<AstarOptions> {
+    let actions: Vec<Action> = order.chars().filter_map(Action::from_letter).collect();
+    let mut seen = [false; 4];
+    for &a in &actions {
+        seen[a as usize] = true;
+    }
+    if order.chars().count() != 4 || actions.len() != 4 || seen.contains(&false) {
+        return Err(invalid(
+            py,
+            format!("invalid move order {order:?}: give the letters L, D, R, U each once, e.g. \"LDRU\""),
+        ));
+    }
+    Ok(AstarOptions { order: [actions[0], actions[1], actions[2], actions[3]], ..Default::default() })
+}
+
+/// A shortest path of states from `start` (default: the map's start) to the nearest goal, by A*
+/// with the Manhattan heuristic, holes as walls; ties by smaller h, then FIFO, neighbours pushed
+/// in `order`. Raises `PlanningError` when no goal is reachable.
+#[pyfunction]
+#[pyo3(signature = (map, start = None, order = "LDRU"))]
+fn astar(
+    py: Python<'_>,
+    map: PyRef<'_, PyGridMap>,
+    start: Option<usize>,
+    order: &str,
+) -> PyResult<Vec<usize>> {
+    let opts = order_from(py, order)?;
+    let map = &map.map;
+    let from = start.unwrap_or_else(|| map.start());
+    py.detach(|| eirl_rl::astar_with(map, from, &opts)).map_err(rl_err)
+}
+
+/// The closed-loop A* policy (int64, one action per state): from every cell the first move of its
+/// A* path; terminal and cut-off cells get 0 (LEFT).
+#[pyfunction]
+#[pyo3(signature = (map, order = "LDRU"))]
+fn astar_policy<'py>(
+    py: Python<'py>,
+    map: PyRef<'_, PyGridMap>,
+    order: &str,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let opts = order_from(py, order)?;
+    let map = &map.map;
+    let policy = py.detach(|| eirl_rl::astar_policy_with(map, &opts));
+    Ok(policy_array(py, &policy))
+}
+
+/// The number of distinct shortest start→goal paths (saturating at 2**128 − 1).
+#[pyfunction]
+fn count_shortest_paths(py: Python<'_>, map: PyRef<'_, PyGridMap>) -> u128 {
+    let map = &map.map;
+    py.detach(|| eirl_rl::count_shortest_paths(map))
+}
+
+/// Up to `limit` shortest start→goal paths (lists of states), in lexicographic action order.
+#[pyfunction]
+#[pyo3(signature = (map, limit = 1000))]
+fn enumerate_shortest_paths(
+    py: Python<'_>,
+    map: PyRef<'_, PyGridMap>,
+    limit: usize,
+) -> PyResult<Vec<Vec<usize>>> {
+    let map = &map.map;
+    py.detach(|| eirl_rl::enumerate_shortest_paths(map, limit)).map_err(rl_err)
+}
+
+/// `(values, policy)` as numpy arrays.
+type ValuesAndPolicy<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<i64>>);
+
+/// Value iteration over the exact model. Returns `(values, policy)`: float64 `V*` per state and
+/// the int64 greedy policy (lowest action index on ties). `state_reward` (one float per state,
+/// paid on entering it) replaces the world's schedule.
+#[pyfunction]
+#[pyo3(signature = (world, gamma = 0.9, tol = 1e-10, state_reward = None, max_iter = 100_000))]
+fn value_iteration<'py>(
+    py: Python<'py>,
+    world: PyRef<'_, PyGridWorld>,
+    gamma: f64,
+    tol: f64,
+    state_reward: Option<Vec<f64>>,
+    max_iter: usize,
+) -> PyResult<ValuesAndPolicy<'py>> {
+    let world = world.world.clone();
+    let params = ViParams { gamma, tol, max_iter };
+    let vi = py
+        .detach(|| {
+            let reward = state_reward.as_deref().map_or(Reward::Schedule, Reward::PerState);
+            eirl_rl::value_iteration(&world, reward, &params)
+        })
+        .map_err(rl_err)?;
+    let policy = policy_array(py, &vi.policy);
+    Ok((vi.values.into_pyarray(py), policy))
+}
+
+/// The result of `q_learning`: the Q table and the run's counts.
+#[pyclass(name = "QLearningResult", module = "eirl", frozen)]
+pub(crate) struct PyQLearning {
+    pub(crate) inner: QLearning,
+}
+
+#[pymethods]
+impl PyQLearning {
+    /// The Q table, float64 of shape (S, 4).
+    #[getter]
+    fn q<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.inner.q.len() / 4;
+        Array2::from_shape_vec((n, 4), self.inner.q.clone())
+            .map(|a| a.into_pyarray(py))
+            .map_err(|e| invalid(py, e))
+    }
+
+    /// The greedy policy, int64 (lowest action index on ties).
+    fn policy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        policy_array(py, &self.inner.policy())
+    }
+
+    /// Episodes run.
+    #[getter]
+    fn episodes(&self) -> usize {
+        self.inner.episodes
+    }
+
+    /// Episodes that reached a goal.
+    #[getter]
+    fn successes(&self) -> usize {
+        self.inner.successes
+    }
+
+    /// Steps over all episodes.
+    #[getter]
+    fn steps(&self) -> usize {
+        self.inner.steps
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "QLearningResult(states={}, episodes={}, successes={}, steps={})",
+            self.inner.q.len() / 4,
+            self.inner.episodes,
+            self.inner.successes,
+            self.inner.steps
+        )
+    }
+}
+
+/// The exploration schedule from the Python arguments.
+pub(crate) fn epsilon_from(
+    py: Python<'_>,
+    epsilon: f64,
+    epsilon_end: Option<f64>,
+    epsilon_decay: Option<&str>,
+) -> PyResult<Epsilon> {
+    match (epsilon_end, epsilon_decay) {
+        (None, None) => Ok(Epsilon::Fixed(epsilon)),
+        (None, Some(d)) => Err(invalid(py, format!("epsilon_decay={d:?} needs epsilon_end, the final rate"))),
+        (Some(end), None | Some("exponential")) => Ok(Epsilon::Exponential { start: epsilon, end }),
+        (Some(end), Some("linear")) => Ok(Epsilon::Linear { start: epsilon, end }),
+        (Some(_), Some(d)) => {
+            Err(invalid(py, format!("invalid epsilon_decay {d:?}: use \"linear\" or \"exponential\"")))
+        }
+    }
+}
+
+/// Tabular Q-learning (α, γ, ε-greedy from the start state, seeded). A float `epsilon` alone is
+/// a fixed rate; with `epsilon_end` it decays from `epsilon` to `epsilon_end` over the episodes,
+/// `epsilon_decay="exponential"` (the default when `epsilon_end` is given) or `"linear"`.
+/// `state_reward` (one float per state, paid on entering it) replaces the world's schedule;
+/// `max_steps` overrides the world's step limit per episode.
+#[pyfunction]
+#[pyo3(signature = (
+    world, episodes = 60_000, alpha = 0.1, gamma = 0.9, epsilon = 0.1, seed = 0, state_reward = None,
+    epsilon_end = None, epsilon_decay = None, max_steps = None
+))]
+#[expect(clippy::too_many_arguments, reason = "the Python signature of the issue's public API")]
+fn q_learning(
+    py: Python<'_>,
+    world: PyRef<'_, PyGridWorld>,
+    episodes: usize,
+    alpha: f64,
+    gamma: f64,
+    epsilon: f64,
+    seed: u64,
+    state_reward: Option<Vec<f64>>,
+    epsilon_end: Option<f64>,
+    epsilon_decay: Option<&str>,
+    max_steps: Option<usize>,
+) -> PyResult<PyQLearning> {
+    let world = world.world.clone();
+    let epsilon = epsilon_from(py, epsilon, epsilon_end, epsilon_decay)?;
+    let params = QParams { episodes, alpha, gamma, epsilon, seed, max_steps };
+    let inner = py
+        .detach(|| {
+            let reward = state_reward.as_deref().map_or(Reward::Schedule, Reward::PerState);
+            eirl_rl::q_learning(&world, reward, &params, None)
+        })
+        .map_err(rl_err)?;
+    Ok(PyQLearning { inner })
+}
+
+/// How a policy fares from the start state: exact (`rollouts` is None) or Monte-Carlo.
+#[pyclass(name = "Evaluation", module = "eirl", frozen)]
+pub(crate) struct PyEvaluation {
+    pub(crate) inner: Evaluation,
+}
+
+#[pymethods]
+impl PyEvaluation {
+    /// Probability of reaching a goal within the step limit.
+    #[getter]
+    fn success_rate(&self) -> f64 {
+        self.inner.success_rate
+    }
+    /// Probability of falling into a hole.
+    #[getter]
+    fn hole_rate(&self) -> f64 {
+        self.inner.hole_rate
+    }
+    /// Probability of still being on the ice at the step limit.
+    #[getter]
+    fn truncation_rate(&self) -> f64 {
+        self.inner.truncation_rate
+    }
+    /// Expected number of steps.
+    #[getter]
+    fn mean_steps(&self) -> f64 {
+        self.inner.mean_steps
+    }
+    /// Expected path risk (sum of 2 × risk level over the occupied cells).
+    #[getter]
+    fn mean_risk(&self) -> f64 {
+        self.inner.mean_risk
+    }
+    /// None when exact; else the number of rollouts.
+    #[getter]
+    fn rollouts(&self) -> Option<usize> {
+        self.inner.rollouts
+    }
+    /// Monte-Carlo standard error of success_rate (None when exact).
+    #[getter]
+    fn success_se(&self) -> Option<f64> {
+        self.inner.success_se
+    }
+    /// Monte-Carlo standard error of hole_rate (None when exact).
+    #[getter]
+    fn hole_se(&self) -> Option<f64> {
+        self.inner.hole_se
+    }
+    /// Monte-Carlo standard error of mean_steps (None when exact).
+    #[getter]
+    fn steps_se(&self) -> Option<f64> {
+        self.inner.steps_se
+    }
+    /// Monte-Carlo standard error of mean_risk (None when exact).
+    #[getter]
+    fn risk_se(&self) -> Option<f64> {
+        self.inner.risk_se
+    }
+    /// Exact only: probability mass left unresolved by the early stop (below 1e-15).
+    #[getter]
+    fn unresolved(&self) -> f64 {
+        self.inner.unresolved
+    }
+
+    fn __repr__(&self) -> String {
+        let e = &self.inner;
+        format!(
+            "Evaluation(success_rate={:.6}, hole_rate={:.6}, truncation_rate={:.6}, mean_steps={:.4}, mean_risk={:.4}, rollouts={})",
+            e.success_rate,
+            e.hole_rate,
+            e.truncation_rate,
+            e.mean_steps,
+            e.mean_risk,
+            e.rollouts.map_or("None".to_owned(), |n| n.to_string())
+        )
+    }
+}
+
+/// Evaluates `policy` (one int action per state) on `world` from its start state: exactly by the
+/// absorbing Markov chain with the step limit when `rollouts` is None, else by `rollouts` seeded
+/// Monte-Carlo episodes in parallel (identical for any thread count).
+#[pyfunction]
+#[pyo3(signature = (world, policy, rollouts = None, seed = 0))]
+fn evaluate(
+    py: Python<'_>,
+    world: PyRef<'_, PyGridWorld>,
+    policy: Vec<i64>,
+    rollouts: Option<usize>,
+    seed: u64,
+) -> PyResult<PyEvaluation> {
+    let world = world.world.clone();
+    let policy = policy_from(policy)?;
+    let inner = py
+        .detach(|| match rollouts {
+            None => eirl_rl::evaluate_exact(&world, &policy),
+            Some(n) => eirl_rl::evaluate_monte_carlo(&world, &policy, n, seed),
+        })
+        .map_err(rl_err)?;
+    Ok(PyEvaluation { inner })
+}
+
+/// One seeded episode of `policy`: `(states, actions, outcome)` with outcome "goal", "hole" or
+/// "truncated"; the same draws as `GridWorld.reset(seed)` then `step`.
+#[pyfunction]
+#[pyo3(signature = (world, policy, seed = 0))]
+fn rollout(
+    py: Python<'_>,
+    world: PyRef<'_, PyGridWorld>,
+    policy: Vec<i64>,
+    seed: u64,
+) -> PyResult<(Vec<usize>, Vec<u8>, &'static str)> {
+    let world = world.world.clone();
+    let policy = policy_from(policy)?;
+    let t = py.detach(|| eirl_rl::rollout(&world, &policy, seed)).map_err(rl_err)?;
+    let outcome = match t.outcome {
+        Outcome::Goal => "goal",
+        Outcome::Hole => "hole",
+        Outcome::Truncated => "truncated",
+    };
+    Ok((t.states, t.actions, outcome))
+}
+
+/// Registers this crate's classes and functions on the module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyQLearning>()?;
+    m.add_class::<PyEvaluation>()?;
+    m.add_function(wrap_pyfunction!(astar, m)?)?;
+    m.add_function(wrap_pyfunction!(astar_policy, m)?)?;
+    m.add_function(wrap_pyfunction!(count_shortest_paths, m)?)?;
+    m.add_function(wrap_pyfunction!(enumerate_shortest_paths, m)?)?;
+    m.add_function(wrap_pyfunction!(value_iteration, m)?)?;
+    m.add_function(wrap_pyfunction!(q_learning, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(rollout, m)?)?;
     Ok(())
 }
