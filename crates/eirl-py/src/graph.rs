@@ -1,8 +1,278 @@
-//! Bindings of `eirl-graph`.
+//! Bindings of `eirl-graph`: `Decoder`, `wnfg` and `graph_conv`.
+//!
+//! Windows cross as numpy arrays converted to contiguous float32 (any real dtype is accepted);
+//! classes come back as int64. Errors: a bad window or batch is a `WindowError`, a bad model file
+//! a `ModelFileError` (both `ValueError`s), other bad arguments an `InvalidInputError`.
 
+use std::sync::Arc;
+
+use crate::errors::err;
+use eirl_graph::{Decoder, Domain, Error};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyTuple};
+
+/// Converts a graph error to its Python class.
+fn graph_err(e: Error) -> PyErr {
+    Python::attach(|py| {
+        let class = match e {
+            Error::WindowLength { .. } | Error::BatchLength { .. } | Error::NonFinite { .. } => "WindowError",
+            Error::Field { .. } | Error::ThetaLength { .. } | Error::Domain(_) => "InvalidInputError",
+            _ => "ModelFileError",
+        };
+        err(py, class, e)
+    })
+}
+
+/// `obj` as a C-contiguous float32 numpy array of `ndim` dimensions (a `WindowError` otherwise).
+fn f32_array<'py>(obj: &Bound<'py, PyAny>, ndim: usize, what: &str) -> PyResult<Bound<'py, PyAny>> {
+    let py = obj.py();
+    let np = py.import("numpy")?;
+    let arr = np
+        .call_method1("ascontiguousarray", (obj, "float32"))
+        .map_err(|e| err(py, "WindowError", format!("{what} is not a real numeric array: {e}")))?;
+    let got: usize = arr.getattr("ndim")?.extract()?;
+    if got != ndim {
+        return Err(err(py, "WindowError", format!("{what} has {got} dimensions, expected {ndim}")));
+    }
+    Ok(arr)
+}
+
+fn vec1(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f32>> {
+    let arr = f32_array(obj, 1, what)?;
+    let arr = arr.cast_into::<PyArray1<f32>>()?;
+    Ok(arr.readonly().as_slice()?.to_vec())
+}
+
+/// A trained, pruned SSGCNet EEG decoder (`eirl.Decoder`), BatchNorm folded, sparse kernels.
+#[pyclass(name = "Decoder", module = "eirl", frozen)]
+pub(crate) struct PyDecoder {
+    decoder: Arc<Decoder>,
+    bytes: Arc<Vec<u8>>,
+}
+
+impl PyDecoder {
+    fn windows(&self, obj: &Bound<'_, PyAny>) -> PyResult<(Vec<f32>, usize)> {
+        let arr = f32_array(obj, 2, "windows")?;
+        let arr = arr.cast_into::<PyArray2<f32>>()?;
+        let shape = arr.shape().to_vec();
+        let n = self.decoder.window();
+        if shape[1] != n {
+            return Err(graph_err(Error::WindowLength { got: shape[1], expected: n }));
+        }
+        Ok((arr.readonly().as_slice()?.to_vec(), shape[0]))
+    }
+}
+
+#[pymethods]
+impl PyDecoder {
+    /// Loads a model file written by `eirl train-decoder` (safetensors).
+    #[staticmethod]
+    fn load(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
+        let bytes = std::fs::read(&path)
+            .map_err(|source| graph_err(Error::Io { path: path.display().to_string(), source }))?;
+        Self::from_bytes(py, bytes)
+    }
+
+    /// Loads a model from the bytes of a model file.
+    #[staticmethod]
+    fn from_bytes(py: Python<'_>, data: Vec<u8>) -> PyResult<Self> {
+        let decoder = py.detach(|| Decoder::from_bytes(&data)).map_err(graph_err)?;
+        Ok(Self { decoder: Arc::new(decoder), bytes: Arc::new(data) })
+    }
+
+    /// The class (int) of one window (1-D, length `window`).
+    fn predict(&self, window: &Bound<'_, PyAny>) -> PyResult<usize> {
+        let w = vec1(window, "window")?;
+        self.decoder.predict(&w).map_err(graph_err)
+    }
+
+    /// The classes (int64 array) of a batch of windows (2-D, B × window), in parallel, GIL released.
+    fn predict_batch<'py>(
+        &self,
+        py: Python<'py>,
+        windows: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let (flat, _) = self.windows(windows)?;
+        let d = Arc::clone(&self.decoder);
+        let classes = py.detach(move || d.predict_batch(&flat)).map_err(graph_err)?;
+        Ok(classes.into_iter().map(|c| c as i64).collect::<Vec<_>>().into_pyarray(py))
+    }
+
+    /// The logits (float32) of one window (1-D → shape (C,)) or a batch (2-D → shape (B, C)).
+    fn logits<'py>(&self, py: Python<'py>, windows: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let ndim: usize = py.import("numpy")?.call_method1("ndim", (windows,))?.extract()?;
+        let c = self.decoder.classes();
+        if ndim == 1 {
+            let w = vec1(windows, "window")?;
+            let l = self.decoder.logits(&w).map_err(graph_err)?;
+            return Ok(l.into_pyarray(py).into_any());
+        }
+        let (flat, b) = self.windows(windows)?;
+        let d = Arc::clone(&self.decoder);
+        let l = py.detach(move || d.logits_batch(&flat)).map_err(graph_err)?;
+        let arr = Array2::from_shape_vec((b, c), l).map_err(|e| err(py, "DecoderError", e))?;
+        Ok(arr.into_pyarray(py).into_any())
+    }
+
+    /// The action of a class (the class → action map).
+    fn action(&self, label: usize) -> PyResult<usize> {
+        self.decoder.action(label).ok_or_else(|| {
+            Python::attach(|py| {
+                err(
+                    py,
+                    "InvalidInputError",
+                    format!("class {label} is outside 0..{}", self.decoder.classes()),
+                )
+            })
+        })
+    }
+
+    /// Number of classes C.
+    #[getter]
+    fn classes(&self) -> usize {
+        self.decoder.classes()
+    }
+
+    /// One name per class.
+    #[getter]
+    fn class_names(&self) -> Vec<String> {
+        self.decoder.info().class_names.clone()
+    }
+
+    /// The task the model was trained on.
+    #[getter]
+    fn task(&self) -> String {
+        self.decoder.info().task.clone()
+    }
+
+    /// Window length N.
+    #[getter]
+    fn window(&self) -> usize {
+        self.decoder.window()
+    }
+
+    /// Neighbourhood field n of the WNFG.
+    #[getter]
+    fn n(&self) -> usize {
+        self.decoder.info().n
+    }
+
+    /// Domain of the graph, "time" or "freq".
+    #[getter]
+    fn domain(&self) -> &'static str {
+        self.decoder.info().domain.as_str()
+    }
+
+    /// Input scaling, "raw" or "standardize".
+    #[getter]
+    fn scaling(&self) -> &'static str {
+        self.decoder.info().scaling.as_str()
+    }
+
+    /// ADMM pruning rate p (0 for dense).
+    #[getter]
+    fn pruning_rate(&self) -> f64 {
+        self.decoder.info().pruning_rate
+    }
+
+    /// Class i → action `class_to_action[i]`.
+    #[getter]
+    fn class_to_action(&self) -> Vec<usize> {
+        self.decoder.info().class_to_action.clone()
+    }
+
+    /// (nonzero, total) entries of the pruned weight tensors.
+    #[getter]
+    fn nonzero_weights(&self) -> (usize, usize) {
+        self.decoder.nonzero_weights()
+    }
+
+    /// The cross-validation confusion matrix (int64, rows true class), or None.
+    #[getter]
+    fn confusion<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<i64>>>> {
+        let Some(rows) = &self.decoder.info().confusion else { return Ok(None) };
+        let c = rows.len();
+        let flat: Vec<i64> = rows.iter().flatten().map(|&v| v as i64).collect();
+        if flat.len() != c * c {
+            return Ok(None);
+        }
+        let arr = Array2::from_shape_vec((c, c), flat).map_err(|e| err(py, "DecoderError", e))?;
+        Ok(Some(arr.into_pyarray(py)))
+    }
+
+    /// The stored metrics (cross-validation table, settings) as a dict.
+    #[getter]
+    fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        py.import("json")?.call_method1("loads", (self.decoder.info().metrics.to_string(),))
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let py = slf.py();
+        let ctor = py.get_type::<Self>().getattr("from_bytes")?;
+        let args = PyTuple::new(py, [PyBytes::new(py, &slf.get().bytes)])?;
+        Ok((ctor, args))
+    }
+
+    fn __repr__(&self) -> String {
+        let i = self.decoder.info();
+        format!(
+            "Decoder(task={:?}, classes={}, n={}, domain={:?}, pruning_rate={})",
+            i.task,
+            i.classes,
+            i.n,
+            i.domain.as_str(),
+            i.pruning_rate
+        )
+    }
+}
+
+/// CSR pieces as numpy arrays: (indptr, indices, data).
+type CsrArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i32>>, Bound<'py, PyArray1<f32>>);
+
+fn domain(py: Python<'_>, name: &str) -> PyResult<Domain> {
+    name.parse::<Domain>().map_err(|e| err(py, "InvalidInputError", e))
+}
+
+/// The WNFG of a window as CSR pieces `(indptr int64, indices int32, data float32)`.
+#[pyfunction]
+#[pyo3(signature = (window, n = 10, domain = "time"))]
+fn wnfg<'py>(
+    py: Python<'py>,
+    window: &Bound<'py, PyAny>,
+    n: usize,
+    domain: &str,
+) -> PyResult<CsrArrays<'py>> {
+    let d = self::domain(py, domain)?;
+    let w = vec1(window, "window")?;
+    let a = py.detach(move || eirl_graph::wnfg(&w, n, d)).map_err(graph_err)?;
+    let indptr: Vec<i64> = a.indptr.iter().map(|&p| p as i64).collect();
+    let indices: Vec<i32> = a.indices.iter().map(|&j| j as i32).collect();
+    Ok((indptr.into_pyarray(py), indices.into_pyarray(py), a.data.into_pyarray(py)))
+}
+
+/// The fused graph convolution h = θᵀA of the WNFG of a window (float32, length N), in O(N·n).
+#[pyfunction]
+#[pyo3(signature = (window, theta, n = 10, domain = "time"))]
+fn graph_conv<'py>(
+    py: Python<'py>,
+    window: &Bound<'py, PyAny>,
+    theta: &Bound<'py, PyAny>,
+    n: usize,
+    domain: &str,
+) -> PyResult<Bound<'py, PyArray1<f32>>> {
+    let d = self::domain(py, domain)?;
+    let w = vec1(window, "window")?;
+    let t = vec1(theta, "theta")?;
+    let h = eirl_graph::graph_conv(&w, &t, n, d).map_err(graph_err)?;
+    Ok(h.into_pyarray(py))
+}
 
 /// Registers this crate's classes, functions and exceptions on the module.
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyDecoder>()?;
+    m.add_function(wrap_pyfunction!(wnfg, m)?)?;
+    m.add_function(wrap_pyfunction!(graph_conv, m)?)?;
     Ok(())
 }
