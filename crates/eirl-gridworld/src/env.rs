@@ -94,19 +94,18 @@ impl<W: Deref<Target = GridWorld>> Env<W> {
         }
         let s = self.state;
         let u: f64 = self.rng.random();
-        let model = self.world.model();
-        let (s_next, prob) = model.sample_with_prob(s, a, u);
-        let map = self.world.map();
-        let intended = if map.is_terminal(s) { s } else { map.neighbor(s, crate::map::Action::ALL[a]) };
+        let world = &*self.world;
+        let (s_next, prob) = world.model().sample_with_prob(s, a, u);
+        let map = world.map();
         self.state = s_next;
         self.steps += 1;
         let terminated = map.is_terminal(s_next);
         Ok(Step {
             obs: s_next,
-            reward: self.world.reward(s, s_next),
+            reward: world.reward(s, s_next),
             terminated,
-            truncated: !terminated && self.steps >= self.world.max_steps(),
-            info: StepInfo { prob, deviated: s_next != intended },
+            truncated: !terminated && self.steps >= world.max_steps(),
+            info: StepInfo { prob, deviated: s_next != world.intended(s, a) },
         })
     }
 

@@ -30,6 +30,16 @@ pub struct TransitionModel {
     cumulative: Vec<f64>,
 }
 
+/// The index of the first cumulative probability above `u`: the number of entries `≤ u`,
+/// counted without an early exit so that the draw costs no branch misprediction (rows hold at
+/// most a few entries). The last entry is `+∞`, so for `u < 1` the count stays inside the row;
+/// it is clamped to the last entry for any other `u`.
+#[inline]
+fn cdf_index(cum: &[f64], u: f64) -> usize {
+    let i = cum.iter().map(|&c| usize::from(u >= c)).sum::<usize>();
+    i.min(cum.len().saturating_sub(1))
+}
+
 impl TransitionModel {
     /// Builds the model of `map` under `dynamics`.
     ///
@@ -133,26 +143,17 @@ impl TransitionModel {
     #[inline]
     pub fn sample(&self, s: usize, a: usize, u: f64) -> usize {
         let sa = s * 4 + a;
-        let (lo, hi) = (self.offsets[sa], self.offsets[sa + 1]);
-        let cum = &self.cumulative[lo..hi];
-        let mut i = 0;
-        while u >= cum[i] {
-            i += 1;
-        }
-        self.next[lo + i] as usize
+        let lo = self.offsets[sa];
+        self.next[lo + cdf_index(&self.cumulative[lo..self.offsets[sa + 1]], u)] as usize
     }
 
     /// As [`TransitionModel::sample`], also returning the probability of the state drawn.
     #[inline]
     pub fn sample_with_prob(&self, s: usize, a: usize, u: f64) -> (usize, f64) {
         let sa = s * 4 + a;
-        let (lo, hi) = (self.offsets[sa], self.offsets[sa + 1]);
-        let cum = &self.cumulative[lo..hi];
-        let mut i = 0;
-        while u >= cum[i] {
-            i += 1;
-        }
-        (self.next[lo + i] as usize, self.prob[lo + i])
+        let lo = self.offsets[sa];
+        let i = lo + cdf_index(&self.cumulative[lo..self.offsets[sa + 1]], u);
+        (self.next[i] as usize, self.prob[i])
     }
 
     /// The probability `T[s, a, s']`.

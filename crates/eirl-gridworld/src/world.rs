@@ -3,7 +3,7 @@
 use crate::dynamics::{Dynamics, RewardSchedule};
 use crate::env::Env;
 use crate::error::{Error, Result};
-use crate::map::GridMap;
+use crate::map::{Action, GridMap};
 use crate::model::TransitionModel;
 
 /// The default step limit of a map: 100 for maps of at most 16 cells (Gymnasium
@@ -50,6 +50,9 @@ pub struct GridWorld {
     max_steps: usize,
     model: TransitionModel,
     rewards: Vec<f64>,
+    /// `intended[s * 4 + a]`: the cell the intended move leads to (`s` itself on a terminal), so
+    /// that [`Env::step`] needs no division to tell a deviation.
+    intended: Vec<u32>,
 }
 
 impl GridWorld {
@@ -70,7 +73,14 @@ impl GridWorld {
         let model = TransitionModel::new(&map, &params.dynamics)?;
         let max_steps = params.max_steps.unwrap_or_else(|| default_max_steps(&map));
         let rewards = params.reward.state_rewards(&map);
-        Ok(Self { map, params, max_steps, model, rewards })
+        let intended = (0..map.n_states())
+            .flat_map(|s| {
+                let terminal = map.is_terminal(s);
+                let map = &map;
+                Action::ALL.map(move |a| if terminal { s as u32 } else { map.neighbor(s, a) as u32 })
+            })
+            .collect();
+        Ok(Self { map, params, max_steps, model, rewards, intended })
     }
 
     /// A deterministic, wind-free world with the default reward.
@@ -137,6 +147,14 @@ impl GridWorld {
     #[inline]
     pub fn reward(&self, s: usize, s_next: usize) -> f64 {
         if self.map.is_terminal(s) { 0.0 } else { self.rewards[s_next] }
+    }
+
+    /// The cell the intended move `a` leads to from `s`: the neighbour in direction `a`
+    /// (clipped at the border), or `s` itself when `s` is terminal. Panics if `s >= n_states()`
+    /// or `a >= 4`.
+    #[inline]
+    pub fn intended(&self, s: usize, a: usize) -> usize {
+        self.intended[s * 4 + a] as usize
     }
 
     /// A sampling environment over this world.
