@@ -65,7 +65,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--export-rate", default="0.6", help="rate of the exported model, or 'none'")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--out", required=True, help="output folder")
-    p.set_defaults(handler=train_decoder)
+    p.set_defaults(func=train_decoder)
     return p
 
 
@@ -179,7 +179,7 @@ def train_decoder(args: argparse.Namespace) -> int:
         dense, ld = train_dense(x, y, classes, params, params.seed * 1000 + 999)
         model, lp = prune(dense, x, y, export_rate, params, params.seed * 1000 + 998)
         key = f"{export_rate:g}"
-        model_metrics = {
+        model_metrics: dict[str, Any] = {
             "cv": {p: {k: v for k, v in r["table"].get(key, {}).items()} for p, r in results.items()},
             "trained_on": "all windows of the task",
             "settings": params.settings(),
@@ -216,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     add_parser(sub)
     args = parser.parse_args(argv)
-    return int(args.handler(args))
+    return int(args.func(args))
 
 
 if __name__ == "__main__":

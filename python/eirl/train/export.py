@@ -90,7 +90,7 @@ def export(
         "scaling": model.scaling,
         "class_to_action": class_to_action,
         "pruning_rate": pruning_rate,
-        "bn_eps": model.bn1.eps,
+        "bn_eps": next(m.eps for m in model.modules() if isinstance(m, torch.nn.BatchNorm1d)),
         "masked_shapes": shapes,
     }
     meta = {
