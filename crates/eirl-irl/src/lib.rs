@@ -31,6 +31,7 @@
 #![deny(missing_docs)]
 
 mod apprenticeship;
+mod channel;
 mod demonstrations;
 mod error;
 mod expectations;
@@ -38,10 +39,13 @@ mod features;
 mod max_margin;
 mod mcap_io;
 mod mixture;
+mod operators;
+mod planner;
 
 pub use apprenticeship::{
     ApprenticeshipParams, ApprenticeshipReport, InnerSolver, Method, Status, apprenticeship,
 };
+pub use channel::{Command, CommandChannel, ConfusionChannel, PerfectChannel};
 pub use demonstrations::{DemoStep, Demonstrations, Trajectory, TrajectoryMeta};
 pub use error::{Error, Result};
 pub use expectations::{
@@ -52,3 +56,5 @@ pub use features::Features;
 pub use max_margin::{MarginSolution, max_margin};
 pub use mcap_io::{EPISODE_TOPIC, STEP_TOPIC, from_mcap_bytes, read_mcap, to_mcap_bytes, write_mcap};
 pub use mixture::{Mixture, nearest_mixture};
+pub use operators::{OperatorModel, OperatorReward, ProtocolParams, simulate_operators};
+pub use planner::{ExpertGuide, eirl_plan};

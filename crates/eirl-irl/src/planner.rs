@@ -1,0 +1,71 @@
+//! The EIRL planner (method.md §10): Q-learning on `R_IRL(s') = wᵀφ(s')` with expert
+//! dependency `λ` — at each step, with probability `λ`, the experts' most frequent action at the
+//! current state (where they visited it), otherwise eirl-rl's ε-greedy.
+
+use crate::demonstrations::Demonstrations;
+use crate::error::{Error, Result};
+use crate::features::Features;
+use eirl_gridworld::GridWorld;
+use eirl_rl::{Behaviour, QLearning, QParams, Reward, q_learning};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// A [`Behaviour`] that follows the experts with probability `λ` where they went.
+///
+/// The experts' action at a state is the most frequent executed action there over all
+/// trajectories; ties go to the lowest action index (`LEFT < DOWN < RIGHT < UP`). A uniform draw
+/// is taken only at states the experts visited (`λ = 0` draws nothing: plain Q-learning).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExpertGuide {
+    actions: Vec<Option<u8>>,
+    lambda: f64,
+}
+
+impl ExpertGuide {
+    /// A guide from demonstrations for a world of `n_states` states.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for `λ ∉ [0, 1]`.
+    pub fn new(demos: &Demonstrations, n_states: usize, lambda: f64) -> Result<Self> {
+        if !(0.0..=1.0).contains(&lambda) {
+            return Err(Error::InvalidParameter {
+                name: "lam",
+                value: lambda.to_string(),
+                why: "the expert dependency λ must lie in [0, 1]",
+            });
+        }
+        Ok(Self { actions: demos.most_frequent_actions(n_states), lambda })
+    }
+
+    /// The experts' action at each state (`None` where unvisited).
+    pub fn actions(&self) -> &[Option<u8>] {
+        &self.actions
+    }
+}
+
+impl Behaviour for ExpertGuide {
+    fn choose(&mut self, state: usize, _q_row: &[f64], rng: &mut ChaCha8Rng) -> Option<usize> {
+        let a = self.actions.get(state).copied().flatten()?;
+        if self.lambda > 0.0 && rng.random::<f64>() < self.lambda { Some(usize::from(a)) } else { None }
+    }
+}
+
+/// EIRL planning: Q-learning on `R(s') = wᵀφ(s')` guided by the demonstrations with
+/// dependency `λ`.
+///
+/// # Errors
+/// [`Error::BadFeatures`] for `w` or features that do not fit; [`Error::InvalidParameter`] for
+/// `λ`; errors of Q-learning.
+pub fn eirl_plan(
+    world: &GridWorld,
+    w: &[f64],
+    features: &Features,
+    demos: &Demonstrations,
+    lambda: f64,
+    params: &QParams,
+) -> Result<QLearning> {
+    features.check_map(world.map())?;
+    let reward = features.state_reward(w)?;
+    let mut guide = ExpertGuide::new(demos, world.n_states(), lambda)?;
+    Ok(q_learning(world, Reward::PerState(&reward), params, Some(&mut guide))?)
+}
