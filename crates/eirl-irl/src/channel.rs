@@ -81,7 +81,9 @@ impl ConfusionChannel {
         for (c, row) in matrix.chunks_exact(classes).enumerate() {
             let sum: f64 = row.iter().sum();
             if row.iter().any(|x| !x.is_finite() || *x < 0.0) || (sum - 1.0).abs() > 1e-6 {
-                return Err(bad(format!("row {c} of the confusion matrix is not a distribution (sums to {sum})")));
+                return Err(bad(format!(
+                    "row {c} of the confusion matrix is not a distribution (sums to {sum})"
+                )));
             }
         }
         let map = match class_to_action {
@@ -92,7 +94,10 @@ impl ConfusionChannel {
             }
         };
         if map.len() != classes {
-            return Err(bad(format!("the class → action map has {} entries for {classes} classes", map.len())));
+            return Err(bad(format!(
+                "the class → action map has {} entries for {classes} classes",
+                map.len()
+            )));
         }
         if let Some(c) = map.iter().position(|&a| a >= 4) {
             return Err(bad(format!("class {c} maps to action {} outside 0..4", map[c])));
@@ -118,13 +123,18 @@ impl ConfusionChannel {
 
 impl CommandChannel for ConfusionChannel {
     fn send(&mut self, intended: u8, rng: &mut ChaCha8Rng) -> Result<Command> {
-        let c = *self.action_to_class.get(usize::from(intended)).ok_or_else(|| Error::BadChannel {
-            why: format!("intended action {intended} is not in 0..4"),
-        })?;
+        let c = *self
+            .action_to_class
+            .get(usize::from(intended))
+            .ok_or_else(|| Error::BadChannel { why: format!("intended action {intended} is not in 0..4") })?;
         let row = &self.cumulative[c * self.classes..(c + 1) * self.classes];
         let u: f64 = rng.random::<f64>() * row[self.classes - 1];
         let j = row.iter().position(|&x| u < x).unwrap_or(self.classes - 1);
-        Ok(Command { executed: self.class_to_action[j], window: None, decoded: Some(u8::try_from(j).unwrap_or(u8::MAX)) })
+        Ok(Command {
+            executed: self.class_to_action[j],
+            window: None,
+            decoded: Some(u8::try_from(j).unwrap_or(u8::MAX)),
+        })
     }
 
     fn name(&self) -> &str {

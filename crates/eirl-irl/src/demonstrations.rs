@@ -156,7 +156,10 @@ impl Trajectory {
         }
         for (i, st) in self.steps.iter().enumerate() {
             if st.s >= n || st.s_next >= n {
-                return Err(bad(i, format!("state {} or {} is outside the map's {n} states", st.s, st.s_next)));
+                return Err(bad(
+                    i,
+                    format!("state {} or {} is outside the map's {n} states", st.s, st.s_next),
+                ));
             }
             if st.a >= 4 {
                 return Err(bad(i, format!("action {} is not in 0..4", st.a)));
@@ -165,12 +168,19 @@ impl Trajectory {
                 return Err(bad(i, format!("intended action {x} is not in 0..4")));
             }
             if i == 0 && st.s != map.start() {
-                return Err(bad(i, format!("it starts in state {} but the start state is {}", st.s, map.start())));
+                return Err(bad(
+                    i,
+                    format!("it starts in state {} but the start state is {}", st.s, map.start()),
+                ));
             }
             if i > 0 && st.s != self.steps[i - 1].s_next {
                 return Err(bad(
                     i,
-                    format!("it begins in state {} but the previous step ended in {}", st.s, self.steps[i - 1].s_next),
+                    format!(
+                        "it begins in state {} but the previous step ended in {}",
+                        st.s,
+                        self.steps[i - 1].s_next
+                    ),
                 ));
             }
             if map.is_terminal(st.s) {

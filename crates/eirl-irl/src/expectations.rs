@@ -43,7 +43,9 @@ impl Policy<'_> {
                     return Err(Error::BadPolicy { why: format!("{} actions for {n} states", p.len()) });
                 }
                 if let Some(s) = p.iter().position(|&a| a >= 4) {
-                    return Err(Error::BadPolicy { why: format!("action {} at state {s} is not in 0..4", p[s]) });
+                    return Err(Error::BadPolicy {
+                        why: format!("action {} at state {s} is not in 0..4", p[s]),
+                    });
                 }
             }
             Policy::Stochastic(p) => {
@@ -236,7 +238,11 @@ pub fn feature_expectations_mc(
 /// # Errors
 /// [`Error::NoDemonstrations`] for an empty set, [`Error::InvalidParameter`] for a bad `γ`,
 /// [`Error::InvalidTrajectory`] for a state outside the features' range.
-pub fn empirical_expectations(features: &Features, trajectories: &[Trajectory], gamma: f64) -> Result<Vec<f64>> {
+pub fn empirical_expectations(
+    features: &Features,
+    trajectories: &[Trajectory],
+    gamma: f64,
+) -> Result<Vec<f64>> {
     check_gamma(gamma)?;
     if trajectories.is_empty() {
         return Err(Error::NoDemonstrations { why: "the empirical feature expectations need a trajectory" });

@@ -38,8 +38,7 @@ impl Features {
         let norm = (map.rows() + map.cols()).saturating_sub(2).max(1) as f64;
         let goals: Vec<(usize, usize)> = map.goals().iter().map(|&g| map.coords(g)).collect();
         let mut data = Vec::with_capacity(n * 6);
-        for s in 0..n {
-            let l = levels[s];
+        for (s, &l) in levels.iter().enumerate() {
             let (r, c) = map.coords(s);
             let d = goals.iter().map(|&(gr, gc)| r.abs_diff(gr) + c.abs_diff(gc)).min().unwrap_or(0);
             data.extend_from_slice(&[
@@ -113,7 +112,10 @@ impl Features {
     /// [`Error::BadFeatures`] naming `what`.
     pub fn check_vector(&self, what: &'static str, v: &[f64]) -> Result<()> {
         if v.len() != self.k {
-            return Err(Error::BadFeatures { what, why: format!("{} entries, expected {}", v.len(), self.k) });
+            return Err(Error::BadFeatures {
+                what,
+                why: format!("{} entries, expected {}", v.len(), self.k),
+            });
         }
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
             return Err(Error::BadFeatures { what, why: format!("non-finite value at index {i}") });

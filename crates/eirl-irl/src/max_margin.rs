@@ -57,7 +57,10 @@ pub(crate) fn check_mus(mu_e: &[f64], mus: &[Vec<f64>]) -> Result<()> {
         return Err(Error::BadFeatures { what: "expert feature expectations", why: "no entries".into() });
     }
     if let Some(i) = mu_e.iter().position(|x| !x.is_finite()) {
-        return Err(Error::BadFeatures { what: "expert feature expectations", why: format!("non-finite entry {i}") });
+        return Err(Error::BadFeatures {
+            what: "expert feature expectations",
+            why: format!("non-finite entry {i}"),
+        });
     }
     for (j, mu) in mus.iter().enumerate() {
         if mu.len() != k {

@@ -55,7 +55,8 @@ pub fn to_mcap_bytes(demos: &Demonstrations) -> Result<Vec<u8>> {
         .library(concat!("eirl-irl ", env!("CARGO_PKG_VERSION")))
         .create(Cursor::new(Vec::new()))
         .map_err(e)?;
-    let episode_schema = writer.add_schema("eirl.Episode", "jsonschema", EPISODE_SCHEMA.as_bytes()).map_err(e)?;
+    let episode_schema =
+        writer.add_schema("eirl.Episode", "jsonschema", EPISODE_SCHEMA.as_bytes()).map_err(e)?;
     let step_schema = writer.add_schema("eirl.Step", "jsonschema", STEP_SCHEMA.as_bytes()).map_err(e)?;
     let none = BTreeMap::new();
     let episode_channel = writer.add_channel(episode_schema, EPISODE_TOPIC, "json", &none).map_err(e)?;
@@ -64,14 +65,24 @@ pub fn to_mcap_bytes(demos: &Demonstrations) -> Result<Vec<u8>> {
     for (episode, traj) in demos.trajectories.iter().enumerate() {
         let msg = EpisodeMsg { episode, meta: traj.meta.clone(), n_steps: traj.steps.len() };
         let data = serde_json::to_vec(&msg).map_err(|x| mcap_err("<bytes>", x))?;
-        let header = MessageHeader { channel_id: episode_channel, sequence: ep_seq, log_time: time, publish_time: time };
+        let header = MessageHeader {
+            channel_id: episode_channel,
+            sequence: ep_seq,
+            log_time: time,
+            publish_time: time,
+        };
         writer.write_to_known_channel(&header, &data).map_err(e)?;
         ep_seq = ep_seq.wrapping_add(1);
         time += 1;
         for (t, step) in traj.steps.iter().enumerate() {
-            let data = serde_json::to_vec(&StepMsg { episode, t, step: *step }).map_err(|x| mcap_err("<bytes>", x))?;
-            let header =
-                MessageHeader { channel_id: step_channel, sequence: step_seq, log_time: time, publish_time: time };
+            let data = serde_json::to_vec(&StepMsg { episode, t, step: *step })
+                .map_err(|x| mcap_err("<bytes>", x))?;
+            let header = MessageHeader {
+                channel_id: step_channel,
+                sequence: step_seq,
+                log_time: time,
+                publish_time: time,
+            };
             writer.write_to_known_channel(&header, &data).map_err(e)?;
             step_seq = step_seq.wrapping_add(1);
             time += 1;
@@ -155,18 +166,24 @@ fn parse(bytes: &[u8], path: &str) -> Result<Demonstrations> {
             let msg: EpisodeMsg = serde_json::from_slice(&data)
                 .map_err(|x| mcap_err(path, format!("episode message {}: {x}", episodes.len())))?;
             if msg.episode != episodes.len() {
-                return Err(mcap_err(path, format!("episode {} where episode {} was expected", msg.episode, episodes.len())));
+                return Err(mcap_err(
+                    path,
+                    format!("episode {} where episode {} was expected", msg.episode, episodes.len()),
+                ));
             }
             episodes.push((msg.meta, msg.n_steps));
             steps.push(Vec::with_capacity(msg.n_steps.min(1 << 20)));
         } else {
             let msg: StepMsg =
                 serde_json::from_slice(&data).map_err(|x| mcap_err(path, format!("step message: {x}")))?;
-            let list = steps
-                .get_mut(msg.episode)
-                .ok_or_else(|| mcap_err(path, format!("a step of episode {} before its episode message", msg.episode)))?;
+            let list = steps.get_mut(msg.episode).ok_or_else(|| {
+                mcap_err(path, format!("a step of episode {} before its episode message", msg.episode))
+            })?;
             if msg.t != list.len() {
-                return Err(mcap_err(path, format!("episode {}: step {} where step {} was expected", msg.episode, msg.t, list.len())));
+                return Err(mcap_err(
+                    path,
+                    format!("episode {}: step {} where step {} was expected", msg.episode, msg.t, list.len()),
+                ));
             }
             list.push(msg.step);
         }
@@ -174,7 +191,10 @@ fn parse(bytes: &[u8], path: &str) -> Result<Demonstrations> {
     let mut trajectories = Vec::with_capacity(episodes.len());
     for (i, ((meta, n_steps), steps)) in episodes.into_iter().zip(steps).enumerate() {
         if steps.len() != n_steps {
-            return Err(mcap_err(path, format!("episode {i} announces {n_steps} steps but holds {}", steps.len())));
+            return Err(mcap_err(
+                path,
+                format!("episode {i} announces {n_steps} steps but holds {}", steps.len()),
+            ));
         }
         trajectories.push(Trajectory { meta, steps });
     }
@@ -217,7 +237,7 @@ pub fn write_mcap(demos: &Demonstrations, path: impl AsRef<Path>) -> Result<()> 
 /// [`Error::Io`] when the file cannot be read, [`Error::Mcap`] when it is not a valid set.
 pub fn read_mcap(path: impl AsRef<Path>) -> Result<Demonstrations> {
     let path = path.as_ref();
-    let bytes =
-        std::fs::read(path).map_err(|x| Error::Io { path: path.display().to_string(), why: x.to_string() })?;
+    let bytes = std::fs::read(path)
+        .map_err(|x| Error::Io { path: path.display().to_string(), why: x.to_string() })?;
     from_mcap_bytes(&bytes, &path.display().to_string())
 }

@@ -70,7 +70,11 @@ impl Default for OperatorModel {
 impl OperatorModel {
     /// The default reward with risk penalty `risk_per_level` per level and temperature `τ`.
     pub fn risk_averse(risk_per_level: f64, temperature: f64) -> Self {
-        Self { reward: OperatorReward { risk_per_level, ..Default::default() }, temperature, ..Default::default() }
+        Self {
+            reward: OperatorReward { risk_per_level, ..Default::default() },
+            temperature,
+            ..Default::default()
+        }
     }
 
     /// Checks the fields.
@@ -87,9 +91,15 @@ impl OperatorModel {
             });
         }
         let r = &self.reward;
-        for (name, v) in [("goal", r.goal), ("hole", r.hole), ("step", r.step), ("risk_per_level", r.risk_per_level)] {
+        for (name, v) in
+            [("goal", r.goal), ("hole", r.hole), ("step", r.step), ("risk_per_level", r.risk_per_level)]
+        {
             if !v.is_finite() {
-                return Err(Error::InvalidParameter { name, value: v.to_string(), why: "rewards must be finite" });
+                return Err(Error::InvalidParameter {
+                    name,
+                    value: v.to_string(),
+                    why: "rewards must be finite",
+                });
             }
         }
         Ok(())
@@ -103,7 +113,11 @@ impl OperatorModel {
         self.check()?;
         let calm = world.with_dynamics(Dynamics { wind: 0.0, ..*world.dynamics() })?;
         let r = self.reward.state_rewards(world.map());
-        let vi = value_iteration(&calm, Reward::PerState(&r), &ViParams { gamma: self.gamma, ..Default::default() })?;
+        let vi = value_iteration(
+            &calm,
+            Reward::PerState(&r),
+            &ViParams { gamma: self.gamma, ..Default::default() },
+        )?;
         let mut probs = vec![0.0; vi.q.len()];
         for (q, p) in vi.q.chunks_exact(4).zip(probs.chunks_exact_mut(4)) {
             let best = q.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
@@ -144,7 +158,15 @@ pub struct ProtocolParams {
 
 impl Default for ProtocolParams {
     fn default() -> Self {
-        Self { operators: 5, trials: 10, windy_trials: 6, wind: 0.1, random_wind: 0.5, max_steps: None, seed: 0 }
+        Self {
+            operators: 5,
+            trials: 10,
+            windy_trials: 6,
+            wind: 0.1,
+            random_wind: 0.5,
+            max_steps: None,
+            seed: 0,
+        }
     }
 }
 
@@ -156,16 +178,28 @@ impl ProtocolParams {
     pub fn check(&self) -> Result<()> {
         for (name, v) in [("wind", self.wind), ("random_wind", self.random_wind)] {
             if !(0.0..=1.0).contains(&v) {
-                return Err(Error::InvalidParameter { name, value: v.to_string(), why: "a probability must lie in [0, 1]" });
+                return Err(Error::InvalidParameter {
+                    name,
+                    value: v.to_string(),
+                    why: "a probability must lie in [0, 1]",
+                });
             }
         }
         for (name, v) in [("operators", self.operators), ("trials", self.trials)] {
             if v == 0 {
-                return Err(Error::InvalidParameter { name, value: "0".into(), why: "at least one is needed" });
+                return Err(Error::InvalidParameter {
+                    name,
+                    value: "0".into(),
+                    why: "at least one is needed",
+                });
             }
         }
         if self.max_steps == Some(0) {
-            return Err(Error::InvalidParameter { name: "max_steps", value: "0".into(), why: "at least one step" });
+            return Err(Error::InvalidParameter {
+                name: "max_steps",
+                value: "0".into(),
+                why: "at least one step",
+            });
         }
         Ok(())
     }
@@ -230,7 +264,9 @@ pub fn simulate_operators(
                 let cmd = channel.send(intended, &mut rng)?;
                 let a = cmd.executed;
                 if a >= 4 {
-                    return Err(Error::BadChannel { why: format!("the channel executed action {a}, not in 0..4") });
+                    return Err(Error::BadChannel {
+                        why: format!("the channel executed action {a}, not in 0..4"),
+                    });
                 }
                 let s1 = model_calm.sample(s, usize::from(a), rng.random());
                 let mut s2 = s1;

@@ -16,14 +16,16 @@ fn exact_matches_monte_carlo_on_a_windy_slippery_world() {
     let phi = Features::default_for(world.map());
     let policy: Vec<u8> = (0..64).map(|s| if s % 8 == 7 { 1 } else { 2 }).collect();
     let exact = feature_expectations(&world, &phi, Policy::Deterministic(&policy), 0.9).unwrap();
-    let mc = feature_expectations_mc(&world, &phi, Policy::Deterministic(&policy), 0.9, 40_000, None, 3).unwrap();
+    let mc =
+        feature_expectations_mc(&world, &phi, Policy::Deterministic(&policy), 0.9, 40_000, None, 3).unwrap();
     for (e, m) in exact.iter().zip(&mc) {
         assert!((e - m).abs() < 0.03, "exact {exact:?}\nmc {mc:?}");
     }
     // A stochastic policy too: uniform.
     let uniform = vec![0.25; 64 * 4];
     let exact = feature_expectations(&world, &phi, Policy::Stochastic(&uniform), 0.9).unwrap();
-    let mc = feature_expectations_mc(&world, &phi, Policy::Stochastic(&uniform), 0.9, 40_000, None, 4).unwrap();
+    let mc =
+        feature_expectations_mc(&world, &phi, Policy::Stochastic(&uniform), 0.9, 40_000, None, 4).unwrap();
     for (e, m) in exact.iter().zip(&mc) {
         assert!((e - m).abs() < 0.03, "exact {exact:?}\nmc {mc:?}");
     }

@@ -11,7 +11,9 @@ use rand_chacha::ChaCha8Rng;
 fn brute_force(mu_e: &[f64], mus: &[Vec<f64>]) -> f64 {
     let k = mu_e.len();
     let margin = |w: &[f64]| {
-        mus.iter().map(|mu| (0..k).map(|i| w[i] * (mu_e[i] - mu[i])).sum::<f64>()).fold(f64::INFINITY, f64::min)
+        mus.iter()
+            .map(|mu| (0..k).map(|i| w[i] * (mu_e[i] - mu[i])).sum::<f64>())
+            .fold(f64::INFINITY, f64::min)
     };
     let mut best = 0.0f64;
     if k == 2 {

@@ -1,4 +1,5 @@
 //! MCAP round trips, truncated and corrupt files, invalid trajectories.
+#![expect(clippy::unwrap_used, reason = "test helpers outside #[test] functions unwrap known-good values")]
 
 use eirl_gridworld::{GridMap, GridWorld};
 use eirl_irl::{DemoStep, Demonstrations, Error, from_mcap_bytes, read_mcap, to_mcap_bytes, write_mcap};

@@ -1,4 +1,5 @@
 //! Simulated operators, the protocol, channels, qualification and reward recovery.
+#![expect(clippy::unwrap_used, reason = "test helpers outside #[test] functions unwrap known-good values")]
 
 use eirl_gridworld::{Action, GridMap, GridWorld};
 use eirl_irl::{
@@ -123,8 +124,11 @@ fn reward_recovery_from_risk_averse_operators() {
 #[test]
 fn expert_guide_follows_with_probability_lambda() {
     let world = world();
-    let demos = eirl_irl::Demonstrations::from_actions(&world, &["RRRRRRRDDDDDDD", "RRRRRRRDDDDDDD", "DRRRRRRRDDDDDD"])
-        .unwrap();
+    let demos = eirl_irl::Demonstrations::from_actions(
+        &world,
+        &["RRRRRRRDDDDDDD", "RRRRRRRDDDDDDD", "DRRRRRRRDDDDDD"],
+    )
+    .unwrap();
     let mut guide = ExpertGuide::new(&demos, 64, 1.0).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     assert_eq!(guide.choose(0, &[0.0; 4], &mut rng), Some(2)); // RIGHT twice, DOWN once

@@ -1,4 +1,5 @@
 //! The 8×8 scenario: five safe expert paths of risk 4 on the deterministic map.
+#![expect(clippy::unwrap_used, reason = "test helpers outside #[test] functions unwrap known-good values")]
 
 use eirl_gridworld::{Action, GridMap, GridWorld};
 use eirl_irl::{
@@ -31,11 +32,8 @@ fn letters(map: &GridMap, path: &[usize]) -> String {
 fn expert_paths(world: &GridWorld) -> Vec<String> {
     let map = world.map();
     let all = eirl_rl::enumerate_shortest_paths(map, 100_000).unwrap();
-    let safe: Vec<String> = all
-        .iter()
-        .filter(|p| map.path_risk(p).unwrap().total == 4.0)
-        .map(|p| letters(map, p))
-        .collect();
+    let safe: Vec<String> =
+        all.iter().filter(|p| map.path_risk(p).unwrap().total == 4.0).map(|p| letters(map, p)).collect();
     assert!(safe.len() >= 5, "only {} shortest paths of risk 4", safe.len());
     assert!(safe.contains(&"RRRRRRRDDDDDDD".to_string()));
     safe.into_iter().take(5).collect()
