@@ -4,9 +4,11 @@ The engines are Rust (the ``eirl._eirl`` extension); this package re-exports the
 """
 
 from ._eirl import (
+    ApprenticeshipResult,
     Decoder,
     DecoderError,
     DemonstrationError,
+    Demonstrations,
     EirlError,
     GridMap,
     GridWorld,
@@ -19,15 +21,22 @@ from ._eirl import (
     SolverError,
     WindowError,
     __version__,
+    apprenticeship,
+    default_features,
+    feature_expectations,
     graph_conv,
+    one_hot_features,
     path_risk,
+    simulate_operators,
     wnfg,
 )
 
 __all__ = [
+    "ApprenticeshipResult",
     "Decoder",
     "DecoderError",
     "DemonstrationError",
+    "Demonstrations",
     "EirlError",
     "GridMap",
     "GridWorld",
@@ -40,7 +49,12 @@ __all__ = [
     "SolverError",
     "WindowError",
     "__version__",
+    "apprenticeship",
+    "default_features",
+    "feature_expectations",
     "graph_conv",
+    "one_hot_features",
     "path_risk",
+    "simulate_operators",
     "wnfg",
 ]
