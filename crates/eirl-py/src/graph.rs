@@ -53,6 +53,11 @@ pub(crate) struct PyDecoder {
 }
 
 impl PyDecoder {
+    /// The decoder, shared (for the decoder channel of `pipeline.rs`).
+    pub(crate) fn shared(&self) -> Arc<Decoder> {
+        Arc::clone(&self.decoder)
+    }
+
     fn windows(&self, obj: &Bound<'_, PyAny>) -> PyResult<(Vec<f32>, usize)> {
         let arr = f32_array(obj, 2, "windows")?;
         let arr = arr.cast_into::<PyArray2<f32>>()?;

@@ -10,8 +10,8 @@ use crate::errors::err;
 use crate::gridworld::{PyGridMap, PyGridWorld, gridworld_err};
 use crate::rl::rl_err;
 use eirl_irl::{
-    ApprenticeshipParams, ApprenticeshipReport, ConfusionChannel, Demonstrations, Error, Features,
-    InnerSolver, Method, OperatorModel, PerfectChannel, Policy, ProtocolParams, Trajectory,
+    ApprenticeshipParams, ApprenticeshipReport, CommandChannel, ConfusionChannel, Demonstrations, Error,
+    Features, InnerSolver, Method, OperatorModel, PerfectChannel, Policy, ProtocolParams, Trajectory,
 };
 use eirl_rl::{Epsilon, QParams, ViParams};
 use numpy::ndarray::Array2;
@@ -206,7 +206,8 @@ impl PyDemonstrations {
 /// Simulated operators (Boltzmann-rational on a risk-averse reward, planned without wind) running
 /// the paper's protocol: per operator, `windy_trials` trials with wind `wind`, the rest with wind
 /// on with probability 0.5. `channel` is `"perfect"` or a row-stochastic confusion matrix
-/// (C × C; `class_map` gives each class's action, default the identity for C = 4).
+/// (C × C; `class_map` gives each class's action, default the identity for C = 4), or an
+/// `eirl.DecoderChannel` (real EEG windows through the real decoder).
 #[pyfunction]
 #[pyo3(signature = (
     world, operators = 5, trials = 10, channel = None, seed = 0, temperature = 0.05, risk_penalty = 0.5,
@@ -232,7 +233,9 @@ fn simulate_operators(
     let confusion = match channel {
         None => None,
         Some(c) => {
-            if let Ok(name) = c.extract::<String>() {
+            if let Some(decoder) = crate::pipeline::decoder_channel(&c) {
+                Some(Box::new(decoder) as Box<dyn CommandChannel + Send>)
+            } else if let Ok(name) = c.extract::<String>() {
                 match name.as_str() {
                     "perfect" => None,
                     other => {
@@ -257,14 +260,15 @@ fn simulate_operators(
                     ));
                 }
                 let data: Vec<f64> = view.iter().copied().collect();
-                Some(ConfusionChannel::new(data, r, class_map).map_err(irl_err)?)
+                Some(Box::new(ConfusionChannel::new(data, r, class_map).map_err(irl_err)?)
+                    as Box<dyn CommandChannel + Send>)
             }
         }
     };
     let inner = py
         .detach(|| match confusion {
             None => eirl_irl::simulate_operators(&world, &model, &mut PerfectChannel, &params),
-            Some(mut ch) => eirl_irl::simulate_operators(&world, &model, &mut ch, &params),
+            Some(mut ch) => eirl_irl::simulate_operators(&world, &model, ch.as_mut(), &params),
         })
         .map_err(irl_err)?;
     Ok(PyDemonstrations { inner })

@@ -10,6 +10,7 @@ mod errors;
 mod graph;
 mod gridworld;
 mod irl;
+mod pipeline;
 mod rl;
 
 /// The `eirl._eirl` extension module.
@@ -21,5 +22,6 @@ fn _eirl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     rl::register(m)?;
     irl::register(m)?;
     graph::register(m)?;
+    pipeline::register(m)?;
     Ok(())
 }
