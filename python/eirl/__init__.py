@@ -6,6 +6,7 @@ The engines are Rust (the ``eirl._eirl`` extension); this package re-exports the
 from ._eirl import (
     ApprenticeshipResult,
     Decoder,
+    DecoderChannel,
     DecoderError,
     DemonstrationError,
     Demonstrations,
@@ -27,6 +28,7 @@ from ._eirl import (
     graph_conv,
     one_hot_features,
     path_risk,
+    rollout_demonstrations,
     simulate_operators,
     wnfg,
 )
@@ -34,6 +36,7 @@ from ._eirl import (
 __all__ = [
     "ApprenticeshipResult",
     "Decoder",
+    "DecoderChannel",
     "DecoderError",
     "DemonstrationError",
     "Demonstrations",
@@ -55,6 +58,7 @@ __all__ = [
     "graph_conv",
     "one_hot_features",
     "path_risk",
+    "rollout_demonstrations",
     "simulate_operators",
     "wnfg",
 ]

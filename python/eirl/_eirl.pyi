@@ -129,7 +129,7 @@ def simulate_operators(
     world: GridWorld,
     operators: int = 5,
     trials: int = 10,
-    channel: str | npt.ArrayLike | None = None,
+    channel: str | npt.ArrayLike | DecoderChannel | None = None,
     seed: int = 0,
     temperature: float = 0.05,
     risk_penalty: float = 0.5,
@@ -235,3 +235,28 @@ def wnfg(
     window: npt.ArrayLike, n: int = 10, domain: str = "time"
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int32], npt.NDArray[np.float32]]: ...
 def graph_conv(window: npt.ArrayLike, theta: npt.ArrayLike, n: int = 10, domain: str = "time") -> npt.NDArray[np.float32]: ...
+
+# ---- pipeline.rs -----------------------------------------------------------------------------
+
+@final
+class DecoderChannel:
+    """A command channel through the real EEG decoder (held-out windows, seeded picks)."""
+
+    def __new__(
+        cls,
+        decoder: Decoder,
+        windows: npt.ArrayLike,
+        labels: npt.ArrayLike,
+        seed: int = 0,
+        ids: npt.ArrayLike | None = None,
+    ) -> DecoderChannel: ...
+    def send(self, intended: int) -> tuple[int, int, int]: ...
+    def __len__(self) -> int: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def windows_per_action(self) -> list[int]: ...
+
+def rollout_demonstrations(
+    world: GridWorld, policy: list[int] | npt.NDArray[np.int64], seeds: list[int], operator: str = "policy"
+) -> Demonstrations: ...

@@ -7,6 +7,7 @@ errors raised by EIRL become a one-line message and a non-zero exit, never a tra
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 from collections.abc import Callable, Sequence
 
@@ -18,12 +19,13 @@ Registrar = Callable[["argparse._SubParsersAction[argparse.ArgumentParser]"], No
 def _registrars() -> list[Registrar]:
     from . import demo
 
-    found: list[Registrar] = [demo.add_parser]
-    try:  # the decoder trainer needs the `train` extra (torch)
+    from . import stages
+
+    found: list[Registrar] = [demo.add_parser, stages.add_parser]
+    # The decoder trainer needs the `train` extra (torch), imported only when it runs.
+    if importlib.util.find_spec("torch") is not None:
         from .train import cli as train_cli
-    except ImportError:
-        pass
-    else:
+
         found.append(train_cli.add_parser)
     return found
 

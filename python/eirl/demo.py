@@ -1,8 +1,20 @@
-"""``eirl demo``: the pipeline on the built-in 8x8 map, with embedded defaults.
+"""``eirl demo``: the whole EIRL pipeline on the built-in 8x8 map, with embedded defaults.
 
-Today it compares the planners that exist — A* and reward-shaped Q-learning — on the greedy
-path of the wind-free map and on success under wind; later stages (demonstrations, apprenticeship
-learning, the EIRL planner, the decoder channel, the report) extend the same command.
+1. Command channel: with ``--bonn DIR`` (or ``EIRL_BONN_DIR``) the decoder channel — real EEG
+   windows of the held-out fold through the shipped decoder; otherwise the confusion channel
+   built from the shipped decoder's measured confusion matrix (and the perfect channel when no
+   decoder model is found). The output says which.
+2. Simulated operators (5 operators x 10 trials, the paper's protocol: 6 trials with wind, then
+   4 with wind on with probability 0.5), or a demonstration set given with ``--demos FILE``.
+3. Qualification (reached the goal, no wind push, shortest length).
+4. Max-margin apprenticeship learning (Clarabel) on the default features.
+5. EIRL Q-learning at λ = 0, 0.5 and 1; Q-learning on the shaped reward; A*.
+6. Evaluation of every method and of the experts: the greedy path (steps, risk, risk per cell)
+   and, under wind 0, 0.1, 0.2, 0.3, success, hole rate, mean steps and mean risk, exactly and
+   from 10,000 seeded rollouts.
+7. The output folder (built next to ``--out`` and renamed into place): ``results.json``,
+   ``report.md``, ``report.html``, PNG figures, MCAP files of the demonstrations and of sample
+   evaluation rollouts.
 """
 
 from __future__ import annotations
@@ -10,7 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import tempfile
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -19,120 +31,374 @@ import numpy as np
 
 import eirl
 
-SHAPED = (100.0, -10.0, -1.0)
-WINDS = (0.1, 0.2, 0.3)
+from . import stages
+
+#: Embedded defaults of the demo (method.md §8 and §10; the paper's protocol).
+DEFAULTS: dict[str, Any] = {
+    "map": "8x8",
+    "operators": 5,
+    "trials": 10,
+    "windy_trials": 6,
+    "wind": 0.1,
+    "temperature": 0.05,
+    "risk_penalty": 0.5,
+    "apprenticeship": {"method": "max-margin", "gamma": 0.9, "epsilon": 1e-3, "max_iter": 50},
+    "lambdas": (0.0, 0.5, 1.0),
+    "winds": stages.WINDS,
+    "rollouts": 10_000,
+    "sample_rollouts": 10,
+    "task": "ABCD",
+    "pool_fold": 0,
+    "pool_protocol": "segment",
+}
+#: Display names of the methods, in table order.
+LABELS: dict[str, str] = {
+    "experts": "Experts",
+    "eirl_lam0": "EIRL (λ = 0)",
+    "eirl_lam0.5": "EIRL (λ = 0.5)",
+    "eirl_lam1": "EIRL (λ = 1)",
+    "q_learning": "Q-learning (shaped)",
+    "astar": "A*",
+}
+#: Where the shipped decoder is looked for (first found wins), after ``--decoder`` and
+#: ``EIRL_DECODER``: ``models/*/decoder.safetensors`` under the working folder and the checkout.
+MODEL_GLOB = "models/*/decoder.safetensors"
+
+
+def eirl_key(lam: float) -> str:
+    """The results key of EIRL at expert dependency ``lam``."""
+    return f"eirl_lam{lam:g}"
 
 
 def add_parser(sub: Any) -> None:
     """Registers ``eirl demo``."""
-    p = sub.add_parser("demo", help="run the pipeline on the built-in 8x8 map", description=__doc__)
+    p = sub.add_parser("demo", help="run the whole pipeline on the built-in 8x8 map", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("eirl-out"), help="output folder (default: eirl-out)")
-    p.add_argument("--map", default="8x8", help="map: 8x8, 4x4, a file of S F H G rows, or random:SIZE:P:SEED")
+    p.add_argument("--bonn", type=Path, help="Bonn EEG folder for the decoder channel (default: $EIRL_BONN_DIR)")
+    p.add_argument("--wind", type=float, default=DEFAULTS["wind"], help="wind probability of the trials (0.1)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random step (default 0)")
-    p.add_argument("--episodes", type=int, default=60_000, help="Q-learning episodes (default 60000)")
-    p.add_argument("--rollouts", type=int, default=10_000, help="Monte-Carlo rollouts per wind level")
+    p.add_argument("--demos", type=Path, help="use this demonstration set (MCAP) instead of simulated operators")
+    p.add_argument("--decoder", type=Path, help="decoder model (default: the shipped one, see MODEL_GLOB)")
+    p.add_argument("--channel", choices=("auto", "decoder", "confusion", "perfect"), default="auto",
+                   help="command channel (auto: decoder with Bonn data, else confusion)")  # fmt: skip
+    p.add_argument("--episodes", type=int, default=stages.Q_DEFAULTS["episodes"], help="Q-learning episodes")
+    p.add_argument("--rollouts", type=int, default=DEFAULTS["rollouts"], help="Monte-Carlo rollouts per wind")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=run)
 
 
-def load_map(spec: str) -> eirl.GridMap:
-    """A map from a built-in name, `random:SIZE:P:SEED`, or a file of rows."""
-    path = Path(spec)
-    if path.is_file():
-        return eirl.GridMap.parse(path.read_text())
-    return eirl.GridMap.parse(spec)
+class Progress:
+    """Stage lines on stderr: ``[eirl demo 1.23 s] what``."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet = quiet
+        self.t0 = time.perf_counter()
+
+    def __call__(self, what: str) -> None:
+        if not self.quiet:
+            print(f"[eirl demo {time.perf_counter() - self.t0:6.2f} s] {what}", file=sys.stderr, flush=True)
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
 
 
-def greedy_path(world: eirl.GridWorld, policy: np.ndarray) -> list[int]:
-    """The states visited by a deterministic policy on `world` (no wind) from the start."""
-    s, _ = world.reset(seed=0)
-    path = [s]
-    for _ in range(world.max_steps):
-        s, _, terminated, truncated, _ = world.step(int(policy[s]))
-        path.append(s)
-        if terminated or truncated:
-            break
-    return path
+# ---- the decoder and the command channel -----------------------------------------------------
 
 
-def describe(world: eirl.GridWorld, policy: np.ndarray, rollouts: int, seed: int) -> dict[str, Any]:
-    """Greedy path on the wind-free map and success under each wind level (exact and Monte-Carlo)."""
-    grid = world.map
-    path = greedy_path(world, policy)
-    risk = eirl.path_risk(grid, path)
-    out: dict[str, Any] = {
-        "path": path,
-        "steps": len(path) - 1,
-        "reached_goal": path[-1] in grid.goals,
-        "risk": risk,
-        "risk_per_cell": risk / len(path),
-        "wind": {},
-    }
-    for wind in (0.0, *WINDS):
-        windy = world.with_wind(wind)
-        exact = eirl.evaluate(windy, policy)
-        mc = eirl.evaluate(windy, policy, rollouts=rollouts, seed=seed)
-        out["wind"][str(wind)] = {
-            kind: {
-                "success_rate": ev.success_rate,
-                "hole_rate": ev.hole_rate,
-                "mean_steps": ev.mean_steps,
-                "mean_risk": ev.mean_risk,
-            }
-            for kind, ev in (("exact", exact), ("monte_carlo", mc))
+def find_decoder(explicit: Path | None) -> Path | None:
+    """The decoder model to use: ``explicit``, ``$EIRL_DECODER``, or the shipped one."""
+    if explicit is not None:
+        if not explicit.is_file():
+            raise FileNotFoundError(f"decoder model {explicit} does not exist")
+        return explicit
+    env = os.environ.get("EIRL_DECODER")
+    if env:
+        if not Path(env).is_file():
+            raise FileNotFoundError(f"EIRL_DECODER={env} does not exist")
+        return Path(env)
+    roots = [Path.cwd(), Path(__file__).resolve().parents[2]]
+    for root in roots:
+        found = sorted(root.glob(MODEL_GLOB))
+        if found:
+            return found[0]
+    return None
+
+
+def row_stochastic(counts: np.ndarray) -> np.ndarray:
+    """A confusion matrix of counts as row probabilities (an empty row: the identity row)."""
+    m = np.asarray(counts, dtype=np.float64)
+    sums = m.sum(axis=1, keepdims=True)
+    eye = np.eye(m.shape[0])
+    return np.where(sums > 0, m / np.maximum(sums, 1e-300), eye)
+
+
+def build_channel(
+    kind: str, bonn: Path | None, decoder_path: Path | None, seed: int, log: Progress
+) -> tuple[Any, dict[str, Any]]:
+    """The channel for ``simulate_operators`` and a JSON-ready description of it."""
+    decoder = eirl.Decoder.load(decoder_path) if decoder_path is not None else None
+    info: dict[str, Any] = {}
+    if decoder is not None:
+        info["decoder"] = {
+            "path": str(decoder_path),
+            "task": decoder.task,
+            "classes": decoder.classes,
+            "class_names": decoder.class_names,
+            "class_to_action": decoder.class_to_action,
+            "pruning_rate": decoder.pruning_rate,
+            "nonzero_weights": list(decoder.nonzero_weights),
+            "trained_on": decoder.metrics.get("trained_on"),
         }
-    return out
+    if kind == "auto":
+        kind = "decoder" if bonn is not None else ("confusion" if decoder is not None else "perfect")
+    if kind in ("decoder", "confusion") and decoder is None:
+        raise FileNotFoundError(f"the {kind} channel needs a decoder model: none found ({MODEL_GLOB}); give --decoder")
+    info["kind"] = kind
+    if kind == "perfect":
+        info["note"] = "perfect channel: every intended action is executed (no decoder model found)"
+        return "perfect", info
+    assert decoder is not None
+    if kind == "confusion":
+        counts = decoder.confusion
+        if counts is None:
+            raise ValueError(f"decoder {decoder_path} stores no confusion matrix for the confusion channel")
+        matrix = row_stochastic(counts)
+        info.update(
+            matrix=matrix.tolist(),
+            counts=np.asarray(counts).tolist(),
+            protocol=decoder.metrics.get("confusion_protocol"),
+            note="no EEG data given: the confusion channel samples each executed action from the shipped "
+            "decoder's measured cross-validation confusion matrix",
+        )
+        return matrix, info
+    if bonn is None or not bonn.is_dir():
+        raise FileNotFoundError(f"the decoder channel needs the Bonn EEG folder: {bonn} is not a folder")
+    from .train.bonn import TASKS, load_task  # numpy only: eirl.train imports torch lazily
+    from .train.folds import folds
+
+    task = decoder.task if decoder.task in TASKS else DEFAULTS["task"]
+    log(f"loading the Bonn {task} windows from {bonn}")
+    data = load_task(bonn, task)
+    if int(data.labels.max()) + 1 != decoder.classes:
+        raise ValueError(f"the {task} task has {int(data.labels.max()) + 1} classes, the decoder {decoder.classes}")
+    fold = folds(data.labels, data.recordings, DEFAULTS["pool_protocol"], 5, 0)
+    held = np.flatnonzero(fold == DEFAULTS["pool_fold"])
+    windows, labels = data.windows[held], data.labels[held]
+    channel = eirl.DecoderChannel(decoder, windows, labels, seed=seed, ids=held)
+    predicted = decoder.predict_batch(windows)
+    c = decoder.classes
+    confusion = np.zeros((c, c), dtype=np.int64)
+    np.add.at(confusion, (labels, predicted), 1)
+    trained_on = decoder.metrics.get("trained_on")
+    note = (
+        f"decoder channel: each intended action picks (seeded) one of {len(held)} Bonn {task} windows of "
+        f"fold {DEFAULTS['pool_fold']} of the {DEFAULTS['pool_protocol']} protocol (seed 0) of the class "
+        "mapped to it, the shipped decoder classifies it, the decoded class's action is executed"
+    )
+    if trained_on and "all" in str(trained_on):
+        note += f"; the shipped model was trained on {trained_on}, so these windows are not unseen by it"
+    info.update(
+        task=task,
+        bonn=str(bonn),
+        pool={"protocol": DEFAULTS["pool_protocol"], "fold": DEFAULTS["pool_fold"], "folds": 5, "seed": 0},
+        windows=len(held),
+        windows_per_action=channel.windows_per_action,
+        pool_accuracy=float(np.mean(predicted == labels)),
+        pool_confusion=confusion.tolist(),
+        note=note,
+    )
+    return channel, info
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Writes `text` to `path` whole or not at all (temporary file, then rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+# ---- the pipeline ----------------------------------------------------------------------------
+
+
+def cells_risk(grid: eirl.GridMap, states: list[int]) -> float:
+    """The risk R of the cells a trajectory occupied (method.md §7), wind pushes included (a
+    push can move the agent diagonally, which ``eirl.path_risk`` rejects as a path)."""
+    levels = grid.risk_levels().ravel()
+    return float(sum(2 * int(levels[s]) for s in states))
+
+
+def demos_summary(grid: eirl.GridMap, demos: eirl.Demonstrations) -> dict[str, Any]:
+    """Counts, steps and risks of a demonstration set."""
+    steps, risks, goal, pushed = [], [], 0, 0
+    for i in range(len(demos)):
+        states = demos.states(i)
+        meta = demos.metadata(i)
+        steps.append(meta["n_steps"])
+        risks.append(cells_risk(grid, states))
+        goal += states[-1] in grid.goals
+        pushed += bool(meta["wind_pushed"])
+    return {
+        "trajectories": len(demos),
+        "reached_goal": goal,
+        "wind_pushed": pushed,
+        "mean_steps": float(np.mean(steps)) if steps else None,
+        "mean_risk": float(np.mean(risks)) if risks else None,
+        "risks": risks,
+        "steps": steps,
+    }
+
+
+def channel_stats(demos: eirl.Demonstrations) -> dict[str, Any]:
+    """How often the executed action differed from the intended one, over every step."""
+    total = differ = 0
+    for i in range(len(demos)):
+        for st in demos.steps(i):
+            if st["intended"] is not None:
+                total += 1
+                differ += st["intended"] != st["a"]
+    return {"steps": total, "misdecoded": differ, "rate": differ / total if total else None}
+
+
+def reduction(base: float, value: float) -> float | None:
+    """100 (base − value) / base, the risk reduction in percent (None when base is 0)."""
+    return 100.0 * (base - value) / base if base > 0 else None
+
+
+def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Runs every stage; returns the results (JSON-ready) and the objects the writers need."""
+    if not 0.0 <= args.wind <= 1.0:
+        raise ValueError(f"--wind {args.wind} is not a probability in [0, 1]")
+    if args.episodes <= 0 or args.rollouts < 0:
+        raise ValueError(f"--episodes must be positive and --rollouts >= 0 (got {args.episodes}, {args.rollouts})")
+    grid = stages.load_map(DEFAULTS["map"])
+    world = eirl.GridWorld(grid)
+    seed = args.seed
+    bonn = args.bonn if args.bonn is not None else (Path(os.environ["EIRL_BONN_DIR"]) if os.environ.get("EIRL_BONN_DIR") else None)
+    settings: dict[str, Any] = dict(DEFAULTS, wind=args.wind, seed=seed, episodes=args.episodes, rollouts=args.rollouts)
+    settings["q_learning"] = stages.q_settings(args.episodes, seed)
+    results: dict[str, Any] = {"eirl_version": eirl.__version__, "settings": settings}
+    results["map"] = {"name": DEFAULTS["map"], "rows": grid.to_rows(), "risk_levels": grid.risk_levels().tolist()}
+
+    decoder_path = find_decoder(args.decoder)
+    if args.demos is not None:
+        log(f"reading the demonstrations {args.demos}")
+        demos = stages.load_demos(args.demos, world)
+        results["channel"] = {"kind": "file", "note": f"demonstrations read from {args.demos}; no channel simulated"}
+        if decoder_path is not None:
+            results["channel"]["decoder"] = {"path": str(decoder_path)}
+        source = str(args.demos)
+    else:
+        kind = args.channel
+        channel, info = build_channel(kind, bonn, decoder_path, seed, log)
+        results["channel"] = info
+        log(f"channel: {info['kind']}")
+        log(f"simulating {DEFAULTS['operators']} operators x {DEFAULTS['trials']} trials (wind {args.wind})")
+        demos = eirl.simulate_operators(
+            world,
+            operators=DEFAULTS["operators"],
+            trials=DEFAULTS["trials"],
+            channel=channel,
+            seed=seed,
+            temperature=DEFAULTS["temperature"],
+            risk_penalty=DEFAULTS["risk_penalty"],
+            wind=args.wind,
+            windy_trials=DEFAULTS["windy_trials"],
+            class_map=info.get("decoder", {}).get("class_to_action") if info["kind"] == "confusion" else None,
+        )
+        results["channel"]["executed"] = channel_stats(demos)
+        source = "simulated operators"
+    qualified = demos.qualified(world)
+    results["demonstrations"] = dict(demos_summary(grid, demos), source=source, file="demonstrations.mcap")
+    results["qualified"] = dict(demos_summary(grid, qualified), file="qualified.mcap")
+    log(f"{len(qualified)} of {len(demos)} trajectories qualified")
+    if len(qualified) == 0:
+        raise ValueError("no trajectory qualified (goal reached, no wind push, shortest length): nothing to learn from")
+
+    ap = DEFAULTS["apprenticeship"]
+    log(f"apprenticeship learning ({ap['method']})")
+    learned = stages.learn_reward(world, qualified, ap["method"], ap["gamma"], ap["epsilon"], ap["max_iter"])
+    results["apprenticeship"] = learned
+    reward = np.asarray(learned["state_reward"])
+
+    policies: dict[str, np.ndarray] = {"experts": stages.expert_policy(grid, qualified)}
+    method_settings: dict[str, dict[str, Any]] = {
+        "experts": {"kind": "the qualified demonstrations' most frequent action per visited state, A* elsewhere"}
+    }
+    qs = settings["q_learning"]
+    for lam in DEFAULTS["lambdas"]:
+        log(f"EIRL Q-learning, λ = {lam:g} ({args.episodes} episodes)")
+        policies[eirl_key(lam)] = stages.plan_eirl(grid, reward, qs, qualified, lam)
+        method_settings[eirl_key(lam)] = {"kind": "EIRL Q-learning on R = wᵀφ", "lam": lam, "q_learning": qs}
+    log(f"Q-learning on the shaped reward {stages.SHAPED} ({args.episodes} episodes)")
+    policies["q_learning"] = stages.plan_shaped(grid, qs)
+    method_settings["q_learning"] = {"kind": "Q-learning on the shaped reward", "reward": stages.SHAPED, "q_learning": qs}
+    policies["astar"] = stages.plan_astar(grid)
+    method_settings["astar"] = {"kind": "A*: Manhattan heuristic, holes as walls, unit cost, order LDRU, closed loop"}
+
+    log(f"evaluating {len(policies)} policies under wind {', '.join(f'{w:g}' for w in DEFAULTS['winds'])} "
+        f"(exact and {args.rollouts} rollouts)")  # fmt: skip
+    methods: dict[str, Any] = {}
+    for key, pol in policies.items():
+        ev = stages.evaluate_policy(grid, pol, DEFAULTS["winds"], args.rollouts, seed)
+        methods[key] = dict(label=LABELS[key], settings=method_settings[key], policy=pol.tolist(), **ev)
+    base = methods["q_learning"]
+    for m in methods.values():
+        m["risk_reduction_vs_q_learning_pct"] = {
+            "greedy": reduction(base["greedy"]["risk"], m["greedy"]["risk"]),
+            "wind": {
+                w: reduction(base["wind"][w]["exact"]["mean_risk"], e["exact"]["mean_risk"]) for w, e in m["wind"].items()
+            },
+        }
+    results["methods"] = methods
+    results["decoder_cv"] = decoder_cv(decoder_path)
+    return results, {"grid": grid, "world": world, "demos": demos, "qualified": qualified, "policies": policies}
+
+
+def decoder_cv(decoder_path: Path | None) -> dict[str, Any] | None:
+    """The decoder's cross-validation table: the sweep in ``metrics.json`` beside the model when
+    present (every pruning rate), else the table stored in the model (its own rate)."""
+    if decoder_path is None:
+        return None
+    sweep = decoder_path.parent / "metrics.json"
+    if sweep.is_file():
+        try:
+            m = json.loads(sweep.read_text(encoding="utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise ValueError(f"decoder metrics {sweep} are not JSON: {e}") from e
+        if isinstance(m, dict) and isinstance(m.get("cv"), dict):
+            tables = {p: v.get("table", {}) for p, v in m["cv"].items() if isinstance(v, dict)}
+            return {"source": str(sweep), "task": m.get("task"), "command": m.get("command"), "tables": tables}
+    metrics = eirl.Decoder.load(decoder_path).metrics
+    cv = metrics.get("cv")
+    if not isinstance(cv, dict) or not cv:
+        return {"source": str(decoder_path), "tables": {}}
+    rate = f"{eirl.Decoder.load(decoder_path).pruning_rate:g}"
+    return {"source": str(decoder_path), "tables": {p: {rate: row} for p, row in cv.items() if isinstance(row, dict)}}
+
+
+def write_outputs(out_dir: Path, results: dict[str, Any], objs: dict[str, Any], seed: int, log: Progress) -> None:
+    """Every file of the output folder, into ``out_dir`` (a fresh folder)."""
+    from . import report
+
+    objs["demos"].save(out_dir / "demonstrations.mcap")
+    objs["qualified"].save(out_dir / "qualified.mcap")
+    roll = out_dir / "rollouts"
+    roll.mkdir()
+    n = DEFAULTS["sample_rollouts"]
+    wind = results["settings"]["wind"]
+    seeds = [seed * 1_000_003 + i for i in range(n)]
+    windy = objs["world"].with_wind(wind)
+    for key, pol in objs["policies"].items():
+        d = eirl.rollout_demonstrations(windy, pol, seeds, operator=key)
+        d.save(roll / f"{key}.mcap")
+    results["rollouts"] = {"folder": "rollouts", "per_method": n, "wind": wind, "seeds": seeds}
+    results["seconds_pipeline"] = log.elapsed()
+    log("figures and report")
+    report.write(out_dir, results, objs["grid"])
 
 
 def run(args: argparse.Namespace) -> int:
-    """Runs the demo and prints its table."""
-    t0 = time.perf_counter()
-    grid = load_map(args.map)
-    world = eirl.GridWorld(grid)
-    print(f"map {args.map} ({grid.rows}x{grid.cols}), seed {args.seed}")
-    print(grid.render(color=False))
-    methods: dict[str, np.ndarray] = {}
-    methods["A*"] = np.asarray(eirl.astar_policy(grid), dtype=np.int64)
-    shaped = eirl.GridWorld(grid, reward=SHAPED)
-    print(f"Q-learning on the shaped reward {SHAPED}: {args.episodes} episodes ...", flush=True)
-    ql = eirl.q_learning(
-        shaped, episodes=args.episodes, epsilon=1.0, epsilon_end=0.01, epsilon_decay="exponential", seed=args.seed
-    )
-    methods["Q-learning (shaped)"] = np.asarray(ql.policy(), dtype=np.int64)
-    results = {name: describe(world, pol, args.rollouts, args.seed) for name, pol in methods.items()}
+    """Runs the demo: the pipeline, then the output folder, atomically."""
+    log = Progress(args.quiet)
+    results, objs = pipeline(args, log)
+    with stages.atomic_dir(args.out) as tmp:
+        write_outputs(tmp, results, objs, args.seed, log)
+    from .report import summary_lines
 
-    header = f"{'method':<22}{'steps':>6}{'risk':>7}{'risk/cell':>10}" + "".join(
-        f"{'succ@' + str(w):>10}" for w in WINDS
-    )
-    print(header)
-    print("-" * len(header))
-    for name, r in results.items():
-        row = f"{name:<22}{r['steps']:>6}{r['risk']:>7.0f}{r['risk_per_cell']:>10.3f}"
-        row += "".join(f"{r['wind'][str(w)]['exact']['success_rate']:>10.3f}" for w in WINDS)
-        print(row)
-    for name, r in results.items():
-        print(f"\n{name} path:")
-        print(grid.render(path=r["path"], color=False))
-    summary = {
-        "map": grid.to_rows(),
-        "seed": args.seed,
-        "episodes": args.episodes,
-        "rollouts": args.rollouts,
-        "methods": results,
-        "seconds": time.perf_counter() - t0,
-    }
-    write_atomic(args.out / "results.json", json.dumps(summary, indent=2))
-    print(f"\nwrote {args.out / 'results.json'} in {summary['seconds']:.2f} s")
+    print("\n".join(summary_lines(results)))
+    print(f"wrote {args.out}/ (report.md, report.html, results.json) in {log.elapsed():.2f} s")
     return 0

@@ -7,7 +7,20 @@ cross-validation and the pruning sweep) and :mod:`.cli` (the ``eirl train-decode
 Everything runs on the CPU; ``torch.set_num_threads(1)`` is the default of the command.
 """
 
+from typing import Any
+
 from .bonn import CLASS_NAMES, SETS, TASKS, BonnError, load_task
-from .model import SSGCNet, graph_conv, spectrum
+
+_TORCH_NAMES = ("SSGCNet", "graph_conv", "spectrum")
+
+
+def __getattr__(name: str) -> Any:
+    """The torch parts, imported on first use (so that the Bonn loader and the ``eirl`` tool
+    start without importing torch)."""
+    if name in _TORCH_NAMES:
+        from . import model
+
+        return getattr(model, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = ["CLASS_NAMES", "SETS", "TASKS", "BonnError", "load_task", "SSGCNet", "graph_conv", "spectrum"]
