@@ -17,11 +17,11 @@ Registrar = Callable[["argparse._SubParsersAction[argparse.ArgumentParser]"], No
 
 
 def _registrars() -> list[Registrar]:
-    from . import demo
+    from . import demo, record
 
     from . import stages
 
-    found: list[Registrar] = [demo.add_parser, stages.add_parser]
+    found: list[Registrar] = [demo.add_parser, record.add_parser, stages.add_parser]
     # The decoder trainer needs the `train` extra (torch), imported only when it runs.
     if importlib.util.find_spec("torch") is not None:
         from .train import cli as train_cli
