@@ -138,8 +138,8 @@ impl PyDemonstrations {
     }
 
     /// The executed actions of trajectory `i`.
-    fn actions(&self, i: isize) -> PyResult<Vec<u8>> {
-        Ok(self.get(i)?.actions())
+    fn actions(&self, i: isize) -> PyResult<Vec<i64>> {
+        Ok(self.get(i)?.actions().into_iter().map(i64::from).collect())
     }
 
     /// The actions of trajectory `i` as a string of L D R U.
@@ -180,7 +180,7 @@ impl PyDemonstrations {
         let t = self.get(i)?;
         let d = meta_dict(py, t)?;
         d.set_item("states", t.states())?;
-        d.set_item("actions", t.actions())?;
+        d.set_item("actions", t.actions().into_iter().map(i64::from).collect::<Vec<i64>>())?;
         Ok(d)
     }
 
