@@ -55,6 +55,9 @@ impl Conv {
 
     /// conv → ReLU → MaxPool(2) from the padded `input` into the rows of `next`
     /// (row o at `o · next_stride + next_pad`), using `acc` (≥ len) as scratch.
+    ///
+    /// Outputs are computed in register blocks of [`BLOCK`] samples (every tap of the output
+    /// accumulated into the block before it is stored); a tail shorter than a block runs AXPYs.
     pub fn forward(
         &self,
         input: &[f32],
@@ -65,12 +68,27 @@ impl Conv {
     ) {
         let len = self.len;
         let acc = &mut acc[..len];
+        let blocked = len - len % BLOCK;
         for o in 0..self.cout {
-            acc.fill(self.bias[o]);
-            for t in self.ptr[o]..self.ptr[o + 1] {
-                let (off, w) = (self.off[t], self.w[t]);
-                for (a, x) in acc.iter_mut().zip(&input[off..off + len]) {
-                    *a += w * x;
+            let taps = self.ptr[o]..self.ptr[o + 1];
+            let (offs, ws) = (&self.off[taps.clone()], &self.w[taps]);
+            for t0 in (0..blocked).step_by(BLOCK) {
+                let mut a = [self.bias[o]; BLOCK];
+                for (&off, &w) in offs.iter().zip(ws) {
+                    let src = &input[off + t0..off + t0 + BLOCK];
+                    for (ai, xi) in a.iter_mut().zip(src) {
+                        *ai += w * xi;
+                    }
+                }
+                acc[t0..t0 + BLOCK].copy_from_slice(&a);
+            }
+            if blocked < len {
+                let tail = &mut acc[blocked..];
+                tail.fill(self.bias[o]);
+                for (&off, &w) in offs.iter().zip(ws) {
+                    for (a, x) in tail.iter_mut().zip(&input[off + blocked..off + len]) {
+                        *a += w * x;
+                    }
                 }
             }
             let start = o * next_stride + next_pad;
@@ -80,3 +98,6 @@ impl Conv {
         }
     }
 }
+
+/// Output samples accumulated in registers at once.
+const BLOCK: usize = 32;

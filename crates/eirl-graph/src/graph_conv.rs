@@ -6,23 +6,24 @@ use crate::wnfg::{check_field, check_finite};
 
 /// Writes `h_j = Σ_{1≤k≤n} [θ_{j−k}(x_{j−k} − x_j) + θ_{j+k}(x_{j+k} − x_j)] / k` into `h`.
 ///
-/// Terms outside 0..N−1 are omitted. `x`, `theta` and `h` have the same length; `n` ≥ 1. The
-/// loop order follows the torch layer (one pass per k), so results agree to rounding.
+/// Terms outside 0..N−1 are omitted. `x`, `theta` and `h` have the same length; `n` ≥ 1. Two
+/// contiguous (vectorised) passes per k; results agree with the torch layer to rounding.
 pub(crate) fn graph_conv_into(x: &[f32], theta: &[f32], n: usize, h: &mut [f32]) {
     let len = x.len();
     h.fill(0.0);
     for k in 1..=n.min(len.saturating_sub(1)) {
-        let kf = k as f32;
-        // lower neighbour j - k for j in k..len, upper neighbour j + k for j in 0..len - k
-        for j in 0..len {
-            let mut t = 0.0f32;
-            if j >= k {
-                t += theta[j - k] * (x[j - k] - x[j]);
-            }
-            if j + k < len {
-                t += theta[j + k] * (x[j + k] - x[j]);
-            }
-            h[j] += t / kf;
+        let inv = 1.0 / k as f32;
+        // lower neighbours: h_j += θ_{j−k}(x_{j−k} − x_j) / k for j in k..len
+        for (((hj, &xj), &xl), &tl) in
+            h[k..].iter_mut().zip(&x[k..]).zip(&x[..len - k]).zip(&theta[..len - k])
+        {
+            *hj += tl * (xl - xj) * inv;
+        }
+        // upper neighbours: h_j += θ_{j+k}(x_{j+k} − x_j) / k for j in 0..len−k
+        for (((hj, &xj), &xu), &tu) in
+            h[..len - k].iter_mut().zip(&x[..len - k]).zip(&x[k..]).zip(&theta[k..])
+        {
+            *hj += tu * (xu - xj) * inv;
         }
     }
 }
