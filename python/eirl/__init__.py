@@ -29,6 +29,7 @@ from ._eirl import (
     one_hot_features,
     path_risk,
     rollout_demonstrations,
+    select_demonstrations,
     simulate_operators,
     wnfg,
 )
@@ -59,6 +60,7 @@ __all__ = [
     "one_hot_features",
     "path_risk",
     "rollout_demonstrations",
+    "select_demonstrations",
     "simulate_operators",
     "wnfg",
 ]

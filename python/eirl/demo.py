@@ -50,6 +50,7 @@ DEFAULTS: dict[str, Any] = {
     "task": "ABCD",
     "pool_fold": 0,
     "pool_protocol": "segment",
+    "min_qualified": 3,
 }
 #: Display names of the methods, in table order.
 LABELS: dict[str, str] = {
@@ -242,6 +243,29 @@ def demos_summary(grid: eirl.GridMap, demos: eirl.Demonstrations) -> dict[str, A
     }
 
 
+def qualify(world: eirl.GridWorld, demos: eirl.Demonstrations) -> tuple[eirl.Demonstrations, dict[str, Any]]:
+    """The expert set: the qualified trajectories (goal, no wind push, shortest length); when
+    fewer than ``min_qualified`` qualify — a noisy channel rarely gives a shortest path — the
+    trajectories that reached the goal with no wind push, and the rule used is recorded."""
+    strict = demos.qualified(world)
+    need = DEFAULTS["min_qualified"]
+    info: dict[str, Any] = {"strict": len(strict), "min_qualified": need}
+    if len(strict) >= need:
+        return strict, dict(info, rule="strict: goal, no wind push, shortest length")
+    goals = set(world.map.goals)
+    keep = [
+        i for i in range(len(demos)) if demos.states(i)[-1] in goals and not demos.metadata(i)["wind_pushed"]
+    ]
+    if not keep:
+        raise ValueError(
+            f"no trajectory of {len(demos)} reached the goal without a wind push: nothing to learn from"
+        )
+    relaxed = eirl.select_demonstrations(demos, keep)
+    note = (f"only {len(strict)} trajectories met the strict rule (fewer than {need}): the expert set is "
+            "every trajectory that reached the goal with no wind push")  # fmt: skip
+    return relaxed, dict(info, rule="relaxed: goal, no wind push", note=note)
+
+
 def channel_stats(demos: eirl.Demonstrations) -> dict[str, Any]:
     """How often the executed action differed from the intended one, over every step."""
     total = differ = 0
@@ -301,12 +325,10 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
         )
         results["channel"]["executed"] = channel_stats(demos)
         source = "simulated operators"
-    qualified = demos.qualified(world)
+    qualified, rule = qualify(world, demos)
     results["demonstrations"] = dict(demos_summary(grid, demos), source=source, file="demonstrations.mcap")
-    results["qualified"] = dict(demos_summary(grid, qualified), file="qualified.mcap")
-    log(f"{len(qualified)} of {len(demos)} trajectories qualified")
-    if len(qualified) == 0:
-        raise ValueError("no trajectory qualified (goal reached, no wind push, shortest length): nothing to learn from")
+    results["qualified"] = dict(demos_summary(grid, qualified), file="qualified.mcap", **rule)
+    log(f"{len(qualified)} of {len(demos)} trajectories qualified ({rule['rule']})")
 
     ap = DEFAULTS["apprenticeship"]
     log(f"apprenticeship learning ({ap['method']})")
@@ -337,8 +359,9 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
         methods[key] = dict(label=LABELS[key], settings=method_settings[key], policy=pol.tolist(), **ev)
     base = methods["q_learning"]
     for m in methods.values():
+        both = m["greedy"]["reached_goal"] and base["greedy"]["reached_goal"]
         m["risk_reduction_vs_q_learning_pct"] = {
-            "greedy": reduction(base["greedy"]["risk"], m["greedy"]["risk"]),
+            "greedy": reduction(base["greedy"]["risk"], m["greedy"]["risk"]) if both else None,
             "wind": {
                 w: reduction(base["wind"][w]["exact"]["mean_risk"], e["exact"]["mean_risk"]) for w, e in m["wind"].items()
             },

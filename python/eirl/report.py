@@ -160,6 +160,12 @@ def claims(results: dict[str, Any]) -> list[str]:
         if not key.startswith("eirl"):
             continue
         g = m["greedy"]
+        if not g["reached_goal"]:
+            out.append(f"{m['label']}: the greedy path does not reach the goal ({g['steps']} steps); no comparison.")
+            continue
+        if not q["reached_goal"]:
+            out.append(f"Q-learning's greedy path does not reach the goal; {m['label']} is not compared with it.")
+            continue
         red = m["risk_reduction_vs_q_learning_pct"]["greedy"]
         verdict = "more than half" if red is not None and red > 50 else "not more than half"
         out.append(
@@ -181,7 +187,7 @@ def table3(results: dict[str, Any]) -> tuple[list[Block], list[Block]]:
     rows = []
     for m in ms.values():
         g = m["greedy"]
-        row = [m["label"], str(g["steps"]), f"{g['risk']:g}", fmt(g["risk_per_cell"]),
+        row = [m["label"] + ("" if g["reached_goal"] else " (no goal)"), str(g["steps"]), f"{g['risk']:g}", fmt(g["risk_per_cell"]),
                pct(m["risk_reduction_vs_q_learning_pct"]["greedy"])]  # fmt: skip
         for w in winds:
             e = m["wind"][w]["exact"]
@@ -272,8 +278,9 @@ def blocks(results: dict[str, Any], grid: eirl.GridMap, figures: dict[str, str])
         ("h2", "Demonstrations and qualification"),
         ("p", f"{d['trajectories']} trajectories ({d['source']}): {d['reached_goal']} reached the goal, "
               f"{d['wind_pushed']} were pushed by wind; mean {d['mean_steps']:.2f} steps, mean risk {d['mean_risk']:.2f}. "
-              f"{q['trajectories']} qualified (goal, no wind push, shortest length): mean {q['mean_steps']:.2f} steps, "
-              f"mean risk {q['mean_risk']:.2f}."),  # fmt: skip
+              f"{q['strict']} met the qualification rule (goal, no wind push, shortest length); the expert set "
+              f"({q['rule']}) has {q['trajectories']} trajectories: mean {q['mean_steps']:.2f} steps, "
+              f"mean risk {q['mean_risk']:.2f}." + (f" Note: {q['note']}." if q.get("note") else "")),  # fmt: skip
         ("h2", "Apprenticeship learning"),
         ("p", f"{ap['method']} on {ap['demonstrations']} qualified trajectories, γ = {ap['gamma']}, ε = {ap['epsilon']}: "
               f"status **{ap['status']}** after {ap['iterations']} iterations, last margin t = {ap['margins'][-1]:.3g}, "

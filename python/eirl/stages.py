@@ -73,7 +73,8 @@ def load_demos(path: str | Path, world: eirl.GridWorld) -> eirl.Demonstrations:
     if not p.is_file():
         raise FileNotFoundError(f"demonstrations file {p} does not exist")
     demos = eirl.Demonstrations.load(p)
-    demos.validate(world)
+    wind = max((float(demos.metadata(i)["wind"]) for i in range(len(demos))), default=0.0)
+    demos.validate(world.with_wind(wind) if wind > 0 else world)
     return demos
 
 

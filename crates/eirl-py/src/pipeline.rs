@@ -293,9 +293,32 @@ fn rollout_demonstrations(
     Ok(PyDemonstrations { inner: Demonstrations::new(trajectories) })
 }
 
+/// The trajectories `indices` (in that order; negative indices count from the end) of `demos`,
+/// as a new set: for qualification rules other than `Demonstrations.qualified`.
+#[pyfunction]
+fn select_demonstrations(
+    demos: PyRef<'_, PyDemonstrations>,
+    indices: Vec<isize>,
+) -> PyResult<PyDemonstrations> {
+    let all = &demos.inner.trajectories;
+    let n = all.len() as isize;
+    let mut picked = Vec::with_capacity(indices.len());
+    for i in indices {
+        let j = if i < 0 { i + n } else { i };
+        if j < 0 || j >= n {
+            return Err(pyo3::exceptions::PyIndexError::new_err(format!(
+                "trajectory index {i} out of range for {n} trajectories"
+            )));
+        }
+        picked.push(all[j as usize].clone());
+    }
+    Ok(PyDemonstrations { inner: Demonstrations::new(picked) })
+}
+
 /// Registers this file's classes on the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyDecoderChannel>()?;
     m.add_function(wrap_pyfunction!(rollout_demonstrations, m)?)?;
+    m.add_function(wrap_pyfunction!(select_demonstrations, m)?)?;
     Ok(())
 }
