@@ -10,6 +10,7 @@ import argparse
 import importlib.util
 import sys
 from collections.abc import Callable, Sequence
+from typing import NoReturn
 
 from . import EirlError
 
@@ -30,9 +31,16 @@ def _registrars() -> list[Registrar]:
     return found
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line (``eirl CMD: error: ...``), exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="eirl",
         description="EEG-based inverse reinforcement learning for safe path planning.",
     )
