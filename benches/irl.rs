@@ -1,0 +1,112 @@
+//! eirl-irl benches: a whole max-margin run on the deterministic 8×8 map with exact μ (five
+//! expert paths of risk 4), one max-margin SOCP solve (k = 6, 6 learner μ's) beside Clarabel's
+//! own solve time, the simplex QP, exact μ, and a whole max-margin run on a 64×64 random map
+//! (time and iterations printed).
+//!
+//! Run: `cargo bench -p eirl-benches --bench irl -- --noplot`.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use eirl_gridworld::{Action, GridMap, GridWorld};
+use eirl_irl::{
+    ApprenticeshipParams, DemoStep, Demonstrations, Features, Policy, Trajectory, apprenticeship,
+    empirical_expectations, feature_expectations, max_margin, nearest_mixture,
+};
+use std::hint::black_box;
+use std::time::Duration;
+
+const EXPERTS: [&str; 5] =
+    ["RRRRDRRDRDDDDD", "RRRRDRRRDDDDDD", "RRRRRDRDRDDDDD", "RRRRRDRRDDDDDD", "RRRRRRDDRDDDDD"];
+
+fn quick<'c>(
+    c: &'c mut Criterion,
+    name: &str,
+) -> criterion::BenchmarkGroup<'c, criterion::measurement::WallTime> {
+    let mut g = c.benchmark_group(name);
+    g.sample_size(10).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(300));
+    g
+}
+
+/// A demonstration set of one trajectory following a state path.
+fn demos_from_path(world: &GridWorld, path: &[usize]) -> Option<Demonstrations> {
+    let map = world.map();
+    let steps = path
+        .windows(2)
+        .map(|p| {
+            Action::ALL
+                .iter()
+                .find(|&&a| map.neighbor(p[0], a) == p[1])
+                .map(|&a| DemoStep::new(p[0], a as u8, p[1]))
+        })
+        .collect::<Option<Vec<_>>>()?;
+    Some(Demonstrations::new(vec![Trajectory { meta: Default::default(), steps }]))
+}
+
+fn bench(c: &mut Criterion) {
+    let world = GridWorld::deterministic(GridMap::builtin("8x8").expect("built-in map")).expect("world");
+    let phi = Features::default_for(world.map());
+    let demos = Demonstrations::from_actions(&world, &EXPERTS).expect("expert paths");
+    let mu_e = empirical_expectations(&phi, &demos.trajectories, 0.9).expect("mu_e");
+    let params = ApprenticeshipParams::default();
+    let report = apprenticeship(&world, &phi, &mu_e, &params).expect("run");
+    println!(
+        "8x8 max-margin: {:?} after {} iterations, final t = {:.2e}, {:.3} ms in total",
+        report.status,
+        report.iterations,
+        report.margins.last().copied().unwrap_or(f64::NAN),
+        report.total_time * 1e3
+    );
+    let mut g = quick(c, "irl");
+    g.bench_function("max_margin_run_8x8_exact_mu", |b| {
+        b.iter(|| apprenticeship(black_box(&world), &phi, &mu_e, &params).expect("run"))
+    });
+
+    // One SOCP with the learner μ's of the run (k = 6).
+    let mus = report.mus[..report.mus.len().min(6)].to_vec();
+    let sol = max_margin(&mu_e, &mus).expect("socp");
+    let times: Vec<f64> =
+        (0..200).map(|_| max_margin(&mu_e, &mus).expect("socp")).map(|s| s.solver_time).collect();
+    let walls: Vec<f64> =
+        (0..200).map(|_| max_margin(&mu_e, &mus).expect("socp")).map(|s| s.wall_time).collect();
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    println!(
+        "SOCP (k = 6, m = {}): {} interior-point iterations; median Clarabel solve_time {:.1} µs, median wall time of max_margin() {:.1} µs",
+        mus.len(),
+        sol.iterations,
+        median(times) * 1e6,
+        median(walls) * 1e6
+    );
+    g.bench_function("max_margin_socp_k6", |b| b.iter(|| max_margin(black_box(&mu_e), &mus).expect("socp")));
+    g.bench_function("simplex_qp_k6", |b| b.iter(|| nearest_mixture(black_box(&mu_e), &mus).expect("qp")));
+    let policy = report.policy().to_vec();
+    g.bench_function("exact_mu_8x8", |b| {
+        b.iter(|| {
+            feature_expectations(&world, &phi, Policy::Deterministic(black_box(&policy)), 0.9).expect("mu")
+        })
+    });
+
+    // 64×64: the expert follows an A* path; learner μ's exactly, value iteration inside.
+    let big = GridWorld::deterministic(GridMap::random(64, 0.8, 1).expect("random map")).expect("world");
+    let big_phi = Features::default_for(big.map());
+    let path = eirl_rl::astar(big.map()).expect("a path");
+    let big_demos = demos_from_path(&big, &path).expect("a walk");
+    let big_mu = empirical_expectations(&big_phi, &big_demos.trajectories, 0.9).expect("mu_e");
+    let r = apprenticeship(&big, &big_phi, &big_mu, &params).expect("run");
+    println!(
+        "64x64 max-margin: {:?} after {} iterations, final t = {:.2e}, {:.1} ms in total ({:.1} ms in value iteration)",
+        r.status,
+        r.iterations,
+        r.margins.last().copied().unwrap_or(f64::NAN),
+        r.total_time * 1e3,
+        r.inner_times.iter().sum::<f64>() * 1e3
+    );
+    g.bench_function("max_margin_run_64x64_exact_mu", |b| {
+        b.iter(|| apprenticeship(black_box(&big), &big_phi, &big_mu, &params).expect("run"))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
