@@ -51,6 +51,7 @@ DEFAULTS: dict[str, Any] = {
     "pool_fold": 0,
     "pool_protocol": "segment",
     "min_qualified": 3,
+    "headline_lambda": 0.5,
 }
 #: Display names of the methods, in table order.
 LABELS: dict[str, str] = {
@@ -367,6 +368,7 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
             },
         }
     results["methods"] = methods
+    results["headline"] = eirl_key(DEFAULTS["headline_lambda"])
     results["decoder_cv"] = decoder_cv(decoder_path)
     return results, {"grid": grid, "world": world, "demos": demos, "qualified": qualified, "policies": policies}
 

@@ -1,0 +1,211 @@
+"""``eirl demo`` end to end: on the confusion channel, on the decoder channel with the Bonn data
+(skipped when absent), and from a demonstration file. Every file is written, ``results.json`` is
+complete and agrees with ``report.md``, the EIRL policy's greedy path is no riskier than
+reward-shaped Q-learning's, and outputs appear atomically."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import eirl
+from eirl.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+FIXTURE_MODEL = ROOT / "tests" / "fixtures" / "decoder" / "pruned.safetensors"
+SHIPPED = sorted(ROOT.glob("models/*/decoder.safetensors"))
+MODEL = SHIPPED[0] if SHIPPED else FIXTURE_MODEL
+METHODS = ("experts", "eirl_lam0", "eirl_lam0.5", "eirl_lam1", "q_learning", "astar")
+WINDS = ("0", "0.1", "0.2", "0.3")
+FILES = ("results.json", "report.md", "report.html", "paths.png", "wind.png", "demonstrations.mcap", "qualified.mcap")
+
+
+def bonn_dir() -> Path | None:
+    root = Path(os.environ.get("EIRL_BONN_DIR", ROOT.parent / "shared" / "data" / "bonn"))
+    return root if (root / "Z").is_dir() else None
+
+
+def run_demo(out: Path, *extra: str) -> dict[str, Any]:
+    status = main(["demo", "--out", str(out), "--quiet", *extra])
+    assert status == 0
+    return json.loads((out / "results.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def confusion_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    out = tmp_path_factory.mktemp("confusion") / "out"
+    env_bonn = os.environ.pop("EIRL_BONN_DIR", None)
+    try:
+        results = run_demo(out, "--decoder", str(MODEL), "--channel", "auto")
+    finally:
+        if env_bonn is not None:
+            os.environ["EIRL_BONN_DIR"] = env_bonn
+    return out, results
+
+
+def check_complete(out: Path, results: dict[str, Any]) -> None:
+    for name in FILES:
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    for key in METHODS:
+        assert (out / "rollouts" / f"{key}.mcap").is_file()
+    leftovers = [p.name for p in out.parent.iterdir() if p.name.startswith(f".{out.name}.")]
+    assert leftovers == []
+    s = results["settings"]
+    assert s["operators"] == 5 and s["trials"] == 10 and s["windy_trials"] == 6
+    assert s["rollouts"] == 10_000 and s["episodes"] == 60_000 and s["seed"] == 0
+    assert set(results["methods"]) == set(METHODS)
+    for key, m in results["methods"].items():
+        g = m["greedy"]
+        assert g["steps"] == len(g["path"]) - 1
+        assert g["risk"] == eirl.path_risk(eirl.GridMap.builtin("8x8"), g["path"])
+        assert g["risk_per_cell"] == pytest.approx(g["risk"] / len(g["path"]))
+        assert set(m["wind"]) == set(WINDS)
+        for w in WINDS:
+            exact, mc = m["wind"][w]["exact"], m["wind"][w]["monte_carlo"]
+            assert mc["rollouts"] == 10_000 and mc["seed"] == 0
+            total = exact["success_rate"] + exact["hole_rate"] + exact["truncation_rate"]
+            assert total == pytest.approx(1.0, abs=1e-9)
+            # Monte-Carlo within 5 standard errors of the exact value.
+            assert abs(mc["success_rate"] - exact["success_rate"]) <= 5 * mc["success_se"] + 1e-9, (key, w)
+        assert "settings" in m and len(m["policy"]) == 64
+    assert results["demonstrations"]["trajectories"] == 50
+    assert results["apprenticeship"]["status"] in ("converged", "max_iterations", "stalled")
+    assert len(results["apprenticeship"]["w"]) == 6
+
+
+def check_report(out: Path, results: dict[str, Any]) -> None:
+    md = (out / "report.md").read_text()
+    html = (out / "report.html").read_text()
+    for title in ("Table 1", "Table 2", "Table 3"):
+        assert title in md and title in html
+    # Every method's Table 3 row carries the numbers of results.json.
+    table3 = md[md.index("## Table 3") :].split("###")[0]
+    for m in results["methods"].values():
+        g = m["greedy"]
+        label = m["label"] + ("" if g["reached_goal"] else " (no goal)")
+        row = next(line for line in table3.splitlines() if line.startswith(f"| {label} |"))
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[1] == str(g["steps"]) and cells[2] == f"{g['risk']:g}"
+        assert cells[3] == f"{g['risk_per_cell']:.3f}"
+        red = m["risk_reduction_vs_q_learning_pct"]["greedy"]
+        assert cells[4] == ("n/a" if red is None else f"{red:.1f} %")
+        e = m["wind"]["0.2"]["exact"]
+        assert f"{e['success_rate']:.3f}" in cells and f"{e['mean_risk']:.2f}" in cells
+    a = results["apprenticeship"]
+    assert f"status **{a['status']}** after {a['iterations']} iterations" in md
+    assert f"**Command channel: {results['channel']['kind']}.**" in md
+    # The HTML is self-contained: images are inlined, nothing is fetched.
+    assert "data:image/png;base64," in html
+    assert not re.search(r"""(src|href)=["'](?!data:)""", html)
+
+
+def check_safety(results: dict[str, Any]) -> None:
+    """EIRL (λ = 0 and the headline λ = 0.5) reaches the goal no riskier than shaped Q-learning.
+    (λ = 1 is reported, not asserted: under full expert reliance the experts' actions are the only
+    ones tried at the states they visited, and the greedy extraction may prefer an untried one.)"""
+    q = results["methods"]["q_learning"]["greedy"]
+    assert q["reached_goal"]
+    assert results["headline"] == "eirl_lam0.5"
+    for lam in ("0", "0.5"):
+        g = results["methods"][f"eirl_lam{lam}"]["greedy"]
+        assert g["reached_goal"], lam
+        assert g["risk"] <= q["risk"], (lam, g["risk"], q["risk"])
+
+
+def test_confusion_channel_end_to_end(confusion_run: tuple[Path, dict[str, Any]]) -> None:
+    out, results = confusion_run
+    assert results["channel"]["kind"] == "confusion"
+    assert "confusion channel" in results["channel"]["note"]
+    m = np.asarray(results["channel"]["matrix"])
+    assert np.allclose(m.sum(axis=1), 1.0)
+    check_complete(out, results)
+    check_report(out, results)
+    check_safety(results)
+    assert "confusion channel" in (out / "report.md").read_text()
+
+
+def test_mcap_outputs_read_back(confusion_run: tuple[Path, dict[str, Any]]) -> None:
+    out, results = confusion_run
+    world = eirl.GridWorld(eirl.GridMap.builtin("8x8"))
+    demos = eirl.Demonstrations.load(out / "demonstrations.mcap")
+    assert len(demos) == results["demonstrations"]["trajectories"]
+    qualified = eirl.Demonstrations.load(out / "qualified.mcap")
+    assert len(qualified) == results["qualified"]["trajectories"]
+    qualified.validate(world)
+    roll = eirl.Demonstrations.load(out / "rollouts" / "eirl_lam0.5.mcap")
+    assert len(roll) == results["rollouts"]["per_method"]
+    assert roll.metadata(0)["seed"] == results["rollouts"]["seeds"][0]
+    mcap = pytest.importorskip("mcap.reader")
+    with open(out / "demonstrations.mcap", "rb") as f:
+        topics = {ch.topic for ch in mcap.make_reader(f).get_summary().channels.values()}
+    assert "/eirl/step" in topics
+
+
+def test_same_seed_same_results(confusion_run: tuple[Path, dict[str, Any]], tmp_path: Path) -> None:
+    _, first = confusion_run
+    second = run_demo(tmp_path / "again", "--decoder", str(MODEL), "--channel", "confusion", "--rollouts", "2000")
+    for key in METHODS:
+        assert second["methods"][key]["policy"] == first["methods"][key]["policy"]
+        assert second["methods"][key]["wind"]["0.1"]["exact"] == first["methods"][key]["wind"]["0.1"]["exact"]
+
+
+def test_out_is_replaced_whole_and_failures_leave_nothing(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "stale.txt").write_text("old")
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"\x89MCAP0\r\n not really")
+    assert main(["demo", "--out", str(out), "--quiet", "--demos", str(bad)]) == 2
+    assert (out / "stale.txt").read_text() == "old"  # the old folder is untouched
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.mcap", "out"]
+    run_demo(out, "--channel", "perfect", "--rollouts", "500", "--episodes", "20000")
+    assert not (out / "stale.txt").exists() and (out / "results.json").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.mcap", "out"]
+
+
+def test_demos_from_a_file(tmp_path: Path) -> None:
+    world = eirl.GridWorld(eirl.GridMap.builtin("8x8"))
+    demos = eirl.Demonstrations.from_actions(world, ["RRRRRRRDDDDDDD", "RRRRRRDRDDDDDD", "RRRRRDRRDDDDDD"])
+    demos.save(tmp_path / "experts.mcap")
+    results = run_demo(tmp_path / "out", "--demos", str(tmp_path / "experts.mcap"), "--rollouts", "1000")
+    assert results["channel"]["kind"] == "file"
+    assert results["demonstrations"]["trajectories"] == 3
+    assert results["qualified"]["trajectories"] == 3
+    assert results["methods"]["experts"]["greedy"]["risk"] == 4
+    check_safety(results)
+
+
+@pytest.mark.skipif(bonn_dir() is None, reason="the Bonn EEG data is not at ../shared/data/bonn (EIRL_BONN_DIR)")
+@pytest.mark.skipif(not SHIPPED, reason="no shipped decoder under models/ (the fixture decoder is untrained)")
+def test_decoder_channel_end_to_end(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    results = run_demo(out, "--bonn", str(bonn_dir()), "--decoder", str(SHIPPED[0]))
+    ch = results["channel"]
+    assert ch["kind"] == "decoder"
+    assert ch["windows"] == sum(ch["windows_per_action"]) and ch["windows"] > 0
+    assert 0.0 <= ch["pool_accuracy"] <= 1.0
+    demos = eirl.Demonstrations.load(out / "demonstrations.mcap")
+    step = demos.steps(0)[0]
+    assert step["window"] is not None and step["decoded"] is not None and step["intended"] is not None
+    check_complete(out, results)
+    check_report(out, results)
+    check_safety(results)
+    assert "decoder channel" in (out / "report.md").read_text()
+
+
+def test_a_failure_while_writing_leaves_no_partial_output(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from eirl import report
+
+    def boom(*args: Any) -> None:
+        raise RuntimeError("disk on fire")
+
+    monkeypatch.setattr(report, "fig_wind", boom)
+    with pytest.raises(RuntimeError, match="disk on fire"):
+        main(["demo", "--out", str(tmp_path / "out"), "--quiet", "--channel", "perfect", "--rollouts", "100"])
+    assert list(tmp_path.iterdir()) == []
