@@ -262,6 +262,9 @@ def test_bad_maps_raise_map_error(rows: list[str], message: str) -> None:
         (lambda: eirl.GridMap.parse("random:8:x:0"), "random:8:x:0"),
         (lambda: eirl.GridMap.parse("SFX/FFG"), "'X'"),
         (lambda: eirl.GridMap.random(32, p=0.1, seed=0), "no solvable"),
+        # An impossible random-map request is a map error too.
+        (lambda: eirl.GridMap.random(1), "`size` = 1"),
+        (lambda: eirl.GridMap.random(8, p=0.0), "`p` = 0"),
     ],
 )
 def test_bad_map_requests_raise_map_error(call, message: str) -> None:  # type: ignore[no-untyped-def]
@@ -288,9 +291,6 @@ def m8() -> eirl.GridMap:
         (lambda: m8().coords(64), "invalid state 64"),
         (lambda: m8().tile(100), "invalid state 100"),
         (lambda: eirl.GridWorld(eirl.GridMap.random(65, p=0.9, seed=0)).transition_matrix(), "sparse model"),
-        # Random-map parameters are plain parameters: GridWorldError, not MapError.
-        (lambda: eirl.GridMap.random(1), "`size` = 1"),
-        (lambda: eirl.GridMap.random(8, p=0.0), "`p` = 0"),
     ],
 )
 def test_bad_world_input_raises_gridworld_error(call, message: str) -> None:  # type: ignore[no-untyped-def]

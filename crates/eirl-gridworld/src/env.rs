@@ -87,7 +87,7 @@ impl<W: Deref<Target = GridWorld>> Env<W> {
     #[inline]
     pub fn step(&mut self, a: usize) -> Result<Step> {
         if a >= 4 {
-            return Err(Error::InvalidAction(a as i64));
+            return Err(Error::InvalidAction(i64::try_from(a).unwrap_or(i64::MAX)));
         }
         if !self.started {
             return Err(Error::NotReset);

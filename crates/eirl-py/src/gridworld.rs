@@ -61,7 +61,11 @@ impl PyGridMap {
     #[staticmethod]
     #[pyo3(signature = (size, p = 0.8, seed = 0))]
     fn random(py: Python<'_>, size: usize, p: f64, seed: u64) -> PyResult<Self> {
-        py.detach(|| GridMap::random(size, p, seed)).map(|map| Self { map }).map_err(gridworld_err)
+        py.detach(|| GridMap::random(size, p, seed)).map(|map| Self { map }).map_err(|e| match e {
+            // A random-map request is a map request: its bad parameters are map errors too.
+            Error::InvalidParameter { .. } => Python::attach(|py| err(py, "MapError", e)),
+            e => gridworld_err(e),
+        })
     }
 
     /// Number of rows.
