@@ -209,3 +209,73 @@ def test_a_failure_while_writing_leaves_no_partial_output(tmp_path: Path, monkey
     with pytest.raises(RuntimeError, match="disk on fire"):
         main(["demo", "--out", str(tmp_path / "out"), "--quiet", "--channel", "perfect", "--rollouts", "100"])
     assert list(tmp_path.iterdir()) == []
+
+
+# ---- the decoder channel (eirl.DecoderChannel) ------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def pool() -> tuple[eirl.Decoder, np.ndarray, np.ndarray, np.ndarray]:
+    decoder = eirl.Decoder.load(FIXTURE_MODEL)
+    rng = np.random.default_rng(7)
+    windows = (rng.normal(size=(48, decoder.window)) * 50).astype(np.float32)
+    labels = np.arange(48) % decoder.classes
+    ids = 1000 + 3 * np.arange(48)
+    return decoder, windows, labels, ids
+
+
+def test_decoder_channel_drives_the_operators(pool: tuple[eirl.Decoder, np.ndarray, np.ndarray, np.ndarray]) -> None:
+    decoder, windows, labels, ids = pool
+    world = eirl.GridWorld(eirl.GridMap.builtin("8x8"))
+    channel = eirl.DecoderChannel(decoder, windows, labels, seed=1, ids=ids)
+    assert len(channel) == 48 and sum(channel.windows_per_action) == 48 and channel.seed == 1
+    demos = eirl.simulate_operators(world, operators=2, trials=3, channel=channel, seed=5)
+    demos.validate(world.with_wind(0.1))
+    index = {int(i): k for k, i in enumerate(ids)}
+    seen = 0
+    for t in range(len(demos)):
+        for st in demos.steps(t):
+            k = index[st["window"]]  # a window of the pool ...
+            assert decoder.action(int(labels[k])) == st["intended"]  # ... of a class mapped to the intent
+            assert st["decoded"] == decoder.predict(windows[k])  # decoded by the real decoder
+            assert st["a"] == decoder.action(st["decoded"])  # whose action is executed
+            seen += 1
+    assert seen > 0
+    again = eirl.simulate_operators(world, operators=2, trials=3, channel=channel, seed=5)
+    assert [again.steps(t) for t in range(len(again))] == [demos.steps(t) for t in range(len(demos))]
+    other = eirl.DecoderChannel(decoder, windows, labels, seed=2, ids=ids)
+    moved = eirl.simulate_operators(world, operators=2, trials=3, channel=other, seed=5)
+    picks = [s["window"] for t in range(len(moved)) for s in moved.steps(t)]
+    assert picks != [s["window"] for t in range(len(demos)) for s in demos.steps(t)]
+
+
+def test_decoder_channel_send(pool: tuple[eirl.Decoder, np.ndarray, np.ndarray, np.ndarray]) -> None:
+    decoder, windows, labels, ids = pool
+    channel = eirl.DecoderChannel(decoder, windows, labels, seed=3, ids=ids)
+    for intended in range(4):
+        executed, window, decoded = channel.send(intended)
+        k = int(np.flatnonzero(ids == window)[0])
+        assert decoder.action(int(labels[k])) == intended
+        assert decoded == decoder.predict(windows[k]) and executed == decoder.action(decoded)
+    with pytest.raises(eirl.InvalidInputError, match="intended action 7"):
+        channel.send(7)
+
+
+def test_decoder_channel_bad_input(pool: tuple[eirl.Decoder, np.ndarray, np.ndarray, np.ndarray]) -> None:
+    decoder, windows, labels, ids = pool
+    with pytest.raises(eirl.WindowError, match="samples"):
+        eirl.DecoderChannel(decoder, windows[:, :100], labels)
+    nan = windows.copy()
+    nan[3, 5] = np.nan
+    with pytest.raises(eirl.WindowError, match="window 3"):
+        eirl.DecoderChannel(decoder, nan, labels)
+    with pytest.raises(eirl.InvalidInputError, match="labels"):
+        eirl.DecoderChannel(decoder, windows, labels[:-1])
+    with pytest.raises(eirl.InvalidInputError, match="label 9"):
+        eirl.DecoderChannel(decoder, windows, np.where(labels == 0, 9, labels))
+    with pytest.raises(eirl.InvalidInputError, match="action 2"):
+        eirl.DecoderChannel(decoder, windows, np.where(labels == 2, 0, labels))
+    with pytest.raises(eirl.InvalidInputError, match="negative"):
+        eirl.DecoderChannel(decoder, windows, labels, ids=-ids)
+    with pytest.raises(ValueError):
+        eirl.DecoderChannel(decoder, windows, labels, ids=ids[:3])
