@@ -4,10 +4,10 @@
 //! classes come back as int64. Errors: a bad window or batch is a `WindowError`, a bad model file
 //! a `ModelFileError` (both `ValueError`s), other bad arguments an `InvalidInputError`.
 
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use crate::errors::err;
-use eirl_graph::{Decoder, Domain, Error};
+use eirl_graph::{Decoder, Domain, Error, Workspace};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -40,6 +40,13 @@ fn f32_array<'py>(obj: &Bound<'py, PyAny>, ndim: usize, what: &str) -> PyResult<
 }
 
 fn vec1(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f32>> {
+    // fast path: already a contiguous float32 vector
+    if let Ok(a) = obj.cast::<PyArray1<f32>>()
+        && let Ok(ro) = a.try_readonly()
+        && let Ok(slice) = ro.as_slice()
+    {
+        return Ok(slice.to_vec());
+    }
     let arr = f32_array(obj, 1, what)?;
     let arr = arr.cast_into::<PyArray1<f32>>()?;
     Ok(arr.readonly().as_slice()?.to_vec())
@@ -50,6 +57,8 @@ fn vec1(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f32>> {
 pub(crate) struct PyDecoder {
     decoder: Arc<Decoder>,
     bytes: Arc<Vec<u8>>,
+    /// Scratch for single-window calls (a fresh one when another thread holds it).
+    scratch: Mutex<Workspace>,
 }
 
 impl PyDecoder {
@@ -84,13 +93,18 @@ impl PyDecoder {
     #[staticmethod]
     fn from_bytes(py: Python<'_>, data: Vec<u8>) -> PyResult<Self> {
         let decoder = py.detach(|| Decoder::from_bytes(&data)).map_err(graph_err)?;
-        Ok(Self { decoder: Arc::new(decoder), bytes: Arc::new(data) })
+        let scratch = Mutex::new(decoder.workspace());
+        Ok(Self { decoder: Arc::new(decoder), bytes: Arc::new(data), scratch })
     }
 
     /// The class (int) of one window (1-D, length `window`).
     fn predict(&self, window: &Bound<'_, PyAny>) -> PyResult<usize> {
         let w = vec1(window, "window")?;
-        self.decoder.predict(&w).map_err(graph_err)
+        match self.scratch.try_lock() {
+            Ok(mut ws) => self.decoder.predict_with(&w, &mut ws),
+            Err(_) => self.decoder.predict(&w),
+        }
+        .map_err(graph_err)
     }
 
     /// The classes (int64 array) of a batch of windows (2-D, B × window), in parallel, GIL released.
