@@ -159,3 +159,18 @@ def test_demonstrations_inspection_and_pickle(world: eirl.GridWorld) -> None:
     with pytest.raises(eirl.DemonstrationError, match="step 5"):
         eirl.Demonstrations.from_actions(world, ["RRRDDR"])
     assert "Demonstrations(trajectories=2" in repr(demos)
+
+
+def test_q_learning_guided_by_the_experts(world: eirl.GridWorld) -> None:
+    demos = eirl.Demonstrations.from_actions(world, EXPERTS)
+    res = eirl.apprenticeship(world, demos)
+    r = res.state_reward()
+    full = eirl.q_learning(world, episodes=3_000, state_reward=r, guide=demos, lam=1.0, seed=2)
+    plain = eirl.q_learning(world, episodes=3_000, state_reward=r, lam=1.0, seed=2)
+    # Full expert reliance walks the experts' paths: more successes than plain ε-greedy.
+    assert full.successes > plain.successes
+    half = eirl.q_learning(world, episodes=60_000, state_reward=r, guide=demos, lam=0.5, seed=2)
+    path = greedy_path(world, half.policy())
+    assert path[-1] == 63 and eirl.path_risk(world.map, path) == 4.0
+    with pytest.raises(eirl.InvalidInputError, match="λ"):
+        eirl.q_learning(world, episodes=10, guide=demos, lam=1.5)

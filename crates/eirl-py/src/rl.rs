@@ -211,11 +211,12 @@ pub(crate) fn epsilon_from(
 /// a fixed rate; with `epsilon_end` it decays from `epsilon` to `epsilon_end` over the episodes,
 /// `epsilon_decay="exponential"` (the default when `epsilon_end` is given) or `"linear"`.
 /// `state_reward` (one float per state, paid on entering it) replaces the world's schedule;
-/// `max_steps` overrides the world's step limit per episode.
+/// `max_steps` overrides the world's step limit per episode. `guide` (`Demonstrations`) makes it
+/// the EIRL planner: with probability `lam` the experts' most frequent action where they visited.
 #[pyfunction]
 #[pyo3(signature = (
     world, episodes = 60_000, alpha = 0.1, gamma = 0.9, epsilon = 0.1, seed = 0, state_reward = None,
-    epsilon_end = None, epsilon_decay = None, max_steps = None
+    epsilon_end = None, epsilon_decay = None, max_steps = None, guide = None, lam = 0.5
 ))]
 #[expect(clippy::too_many_arguments, reason = "the Python signature of the issue's public API")]
 fn q_learning(
@@ -230,14 +231,21 @@ fn q_learning(
     epsilon_end: Option<f64>,
     epsilon_decay: Option<&str>,
     max_steps: Option<usize>,
+    guide: Option<PyRef<'_, crate::irl::PyDemonstrations>>,
+    lam: f64,
 ) -> PyResult<PyQLearning> {
     let world = world.world.clone();
     let epsilon = epsilon_from(py, epsilon, epsilon_end, epsilon_decay)?;
+    let mut guide = guide
+        .map(|d| eirl_irl::ExpertGuide::new(&d.inner, world.n_states(), lam))
+        .transpose()
+        .map_err(crate::irl::irl_err)?;
     let params = QParams { episodes, alpha, gamma, epsilon, seed, max_steps };
     let inner = py
         .detach(|| {
             let reward = state_reward.as_deref().map_or(Reward::Schedule, Reward::PerState);
-            eirl_rl::q_learning(&world, reward, &params, None)
+            let behaviour = guide.as_mut().map(|g| g as &mut dyn eirl_rl::Behaviour);
+            eirl_rl::q_learning(&world, reward, &params, behaviour)
         })
         .map_err(rl_err)?;
     Ok(PyQLearning { inner })
