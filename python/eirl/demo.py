@@ -1,7 +1,7 @@
 """``eirl demo``: the whole EIRL pipeline on the built-in 8x8 map, with embedded defaults.
 
 1. Command channel: with ``--bonn DIR`` (or ``EIRL_BONN_DIR``) the decoder channel — real EEG
-   windows of the held-out fold through the shipped decoder; otherwise the confusion channel
+   windows (fold 0 of the segment protocol, the decoder's task) through the shipped decoder; otherwise the confusion channel
    built from the shipped decoder's measured confusion matrix (and the perfect channel when no
    decoder model is found). The output says which.
 2. Simulated operators (5 operators x 10 trials, the paper's protocol: 6 trials with wind, then

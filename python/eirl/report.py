@@ -70,6 +70,7 @@ def fig_paths(path: Path, grid: eirl.GridMap, methods: dict[str, Any]) -> None:
     nrow = (len(keys) + cols - 1) // cols
     fig, axes = plt.subplots(nrow, cols, figsize=(3.4 * cols, 3.5 * nrow), squeeze=False)
     sc = None
+    top = max(4, 2 * int(grid.risk_levels().max()))
     for ax, key in zip(axes.flat, keys):
         m = methods[key]
         ax.imshow(base, cmap=cmap, vmin=0, vmax=2)
@@ -78,9 +79,10 @@ def fig_paths(path: Path, grid: eirl.GridMap, methods: dict[str, Any]) -> None:
         xs = [s % nc for s in p]
         risk = [2 * grid.risk_levels()[y, x] for y, x in zip(ys, xs)]
         ax.plot(xs, ys, color="#555555", lw=1, zorder=1)
-        sc = ax.scatter(xs, ys, c=risk, cmap="RdYlGn_r", vmin=0, vmax=8, s=70, edgecolors="k", zorder=2)
+        sc = ax.scatter(xs, ys, c=risk, cmap="RdYlGn_r", vmin=0, vmax=top, s=70, edgecolors="k", zorder=2)
         g = m["greedy"]
-        ax.set_title(f"{m['label']}\n{g['steps']} steps, R = {g['risk']:g}", fontsize=9)
+        goal = "" if g["reached_goal"] else " (no goal)"
+        ax.set_title(f"{m['label']}\n{g['steps']} steps, R = {g['risk']:g}{goal}", fontsize=9)
         ax.set_xticks(range(nc))
         ax.set_yticks(range(nr))
         ax.tick_params(labelsize=6)
