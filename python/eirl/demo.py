@@ -174,7 +174,9 @@ def build_channel(
             "decoder's measured cross-validation confusion matrix",
         )
         return matrix, info
-    if bonn is None or not bonn.is_dir():
+    if bonn is None:
+        raise FileNotFoundError("the decoder channel needs the Bonn EEG folder: give --bonn DIR or set EIRL_BONN_DIR")
+    if not bonn.is_dir():
         raise FileNotFoundError(f"the decoder channel needs the Bonn EEG folder: {bonn} is not a folder")
     from .train.bonn import TASKS, load_task  # numpy only: eirl.train imports torch lazily
     from .train.folds import folds
