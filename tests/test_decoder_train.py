@@ -15,7 +15,7 @@ pytest.importorskip("safetensors")
 pytest.importorskip("tqdm")
 
 import eirl  # noqa: E402
-from eirl.train.admm import Admm, hard_prune, kept_count, project, top_mask  # noqa: E402
+from eirl.train.admm import Admm, hard_prune, kept_count, masked_step, prunable, project, top_mask  # noqa: E402
 from eirl.train.bonn import BonnError, load_task  # noqa: E402
 from eirl.train.export import export, load_torch  # noqa: E402
 from eirl.train.folds import folds  # noqa: E402
@@ -72,6 +72,25 @@ def test_admm_steps() -> None:
     torch.testing.assert_close(u, w.detach() - z)
     assert admm.rho == 1.0
     assert admm.penalty().item() >= 0.0
+
+
+def test_masked_retraining_keeps_weights_and_adam_moments_exactly_zero() -> None:
+    torch.manual_seed(0)
+    model = SSGCNet(4)
+    masks = hard_prune(model, 0.7)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-2)
+    step = masked_step(model, masks, opt)
+    x, y = torch.randn(16, 256) * 100, torch.randint(0, 4, (16,))
+    for _ in range(3):
+        opt.zero_grad()
+        torch.nn.functional.cross_entropy(model(x), y).backward()
+        step()
+    for name, p in prunable(model).items():
+        off = ~masks[name]
+        assert torch.count_nonzero(p.detach()[off]) == 0, name
+        state = opt.state[p]
+        assert torch.count_nonzero(state["exp_avg"][off]) == 0 and torch.count_nonzero(state["exp_avg_sq"][off]) == 0
+        assert torch.count_nonzero(p.detach()[masks[name]]) == int(masks[name].sum())
 
 
 def _data(recordings: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
