@@ -135,7 +135,6 @@ def train_decoder(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(args.threads)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     params = TrainParams(
         epochs_dense=args.epochs_dense,
         epochs_admm=args.epochs_admm,
@@ -153,6 +152,7 @@ def train_decoder(args: argparse.Namespace) -> int:
     params.check()
     export_rate = None if args.export_rate == "none" else float(args.export_rate)
     data = load_task(args.data, args.task, args.recordings_per_set)
+    out.mkdir(parents=True, exist_ok=True)
     started = time.time()
     results = {}
     for protocol in [s for s in args.protocols.split(",") if s]:
