@@ -279,3 +279,27 @@ def test_decoder_channel_bad_input(pool: tuple[eirl.Decoder, np.ndarray, np.ndar
         eirl.DecoderChannel(decoder, windows, labels, ids=-ids)
     with pytest.raises(ValueError):
         eirl.DecoderChannel(decoder, windows, labels, ids=ids[:3])
+
+
+def test_table1_and_fig8_from_the_sweep_beside_the_model(tmp_path: Path) -> None:
+    import shutil
+
+    model_dir = tmp_path / "model"
+    model_dir.mkdir()
+    shutil.copy(FIXTURE_MODEL, model_dir / "decoder.safetensors")
+    accuracy = {"dense": 0.81, "0.6": 0.77, "0.9": 0.70}
+    table = {
+        key: {"accuracy_mean": a, "accuracy_std": 0.02, "fold_accuracy": [a] * 5, "nonzero_total": [100, 1000]}
+        for key, a in accuracy.items()
+    }
+    table["dense"]["nonzero_total"] = None
+    metrics = {"task": "ABCD", "command": "eirl train-decoder --task ABCD", "cv": {"segment": {"table": table}}}
+    (model_dir / "metrics.json").write_text(json.dumps(metrics))
+    out = tmp_path / "out"
+    results = run_demo(out, "--decoder", str(model_dir / "decoder.safetensors"), "--rollouts", "200")
+    assert results["decoder_cv"]["tables"]["segment"]["0.6"]["accuracy_mean"] == 0.77
+    assert (out / "pruning.png").is_file() and "pruning.png" in results["figures"]
+    md = (out / "report.md").read_text()
+    assert "| 0.6 | 77.0 ± 2.0 % | 100 / 1000 |" in md
+    assert "| dense | 81.0 ± 2.0 % | dense |" in md
+    assert "eirl train-decoder --task ABCD" in md
