@@ -3,10 +3,12 @@ it saves (read back with ``eirl.Demonstrations.load``), and its bad options."""
 
 from __future__ import annotations
 
+import fcntl
 import os
 import select
 import subprocess
 import sys
+import termios
 import time
 from pathlib import Path
 
@@ -32,12 +34,22 @@ def command(*args: str) -> list[str]:
     return [sys.executable, "-m", "eirl.cli", "record", *args]
 
 
+def controlling_tty() -> None:
+    """In the child: a new session whose controlling terminal is its standard input (the pty),
+    so that Ctrl-C there raises SIGINT as in a real terminal."""
+    os.setsid()
+    fcntl.ioctl(0, termios.TIOCSCTTY, 0)
+
+
 def drive_pty(args: list[str], keys: list[bytes], cwd: Path, timeout: float = 60.0) -> tuple[int, str, str]:
     """Runs ``eirl record`` on a pseudo-terminal, sends ``keys`` once its first screen is up,
-    and returns (exit status, everything it drew, stderr)."""
+    and returns (exit status, everything it drew, stderr). Checks that the terminal's mode
+    after the run is the mode before it."""
     master, slave = os.openpty()
-    proc = subprocess.Popen(command(*args), stdin=slave, stdout=slave, stderr=subprocess.PIPE, cwd=cwd)
-    os.close(slave)
+    before = termios.tcgetattr(slave)
+    proc = subprocess.Popen(
+        command(*args), stdin=slave, stdout=slave, stderr=subprocess.PIPE, cwd=cwd, preexec_fn=controlling_tty
+    )
     screen = bytearray()
     deadline = time.monotonic() + timeout
     pending = list(keys)
@@ -49,8 +61,6 @@ def drive_pty(args: list[str], keys: list[bytes], cwd: Path, timeout: float = 60
                     chunk = os.read(master, 65536)
                 except OSError:  # the child closed the terminal
                     chunk = b""
-                if not chunk and proc.poll() is not None:
-                    break
                 screen += chunk
             elif proc.poll() is not None:
                 break
@@ -58,11 +68,14 @@ def drive_pty(args: list[str], keys: list[bytes], cwd: Path, timeout: float = 60
             if pending and b"q quits" in screen:
                 os.write(master, pending.pop(0))
         rc = proc.wait(timeout=max(1.0, deadline - time.monotonic()))
+        after = termios.tcgetattr(slave)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        os.close(slave)
         os.close(master)
+    assert after == before, "eirl record left the terminal in another mode"
     assert proc.stderr is not None
     err = proc.stderr.read().decode()
     proc.stderr.close()
@@ -113,6 +126,14 @@ def test_pty_restart_and_vi_keys_and_trial_limit(tmp_path: Path) -> None:
     assert demos.states(1) == [0, 8, 16, 17, 18, 19]
     assert [demos.metadata(i)["seed"] for i in range(2)] == [5, 6]
     assert [demos.metadata(i)["trial"] for i in range(2)] == [0, 1]
+
+
+def test_ctrl_c_aborts_without_saving_and_restores_the_terminal(tmp_path: Path) -> None:
+    out = tmp_path / "aborted.mcap"
+    keys = [ARROW[c] for c in SAFE] + [b"\x03"]  # a finished trial, then Ctrl-C
+    rc, screen, err = drive_pty(["--out", str(out), "--trials", "2"], keys, tmp_path)
+    assert rc == 130 and "interrupted" in err and "Traceback" not in err
+    assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
 @needs_demonstrations
