@@ -122,8 +122,14 @@ def find_decoder(explicit: Path | None) -> Path | None:
     roots = [Path.cwd(), Path(__file__).resolve().parents[2]]
     for root in roots:
         found = sorted(root.glob(MODEL_GLOB))
-        if found:
-            return found[0]
+        # The navigation decoder: the first model of the ABCD task, else the first with 4 classes.
+        for want in (lambda d: d.task == DEFAULTS["task"], lambda d: d.classes == 4):
+            for path in found:
+                try:
+                    if want(eirl.Decoder.load(path)):
+                        return path
+                except (eirl.EirlError, OSError, ValueError):
+                    continue
     return None
 
 
