@@ -10,8 +10,9 @@ action, window id and decoded class are kept on each step).
 A trial ends at a goal, in a hole or at the step limit; the next one starts by itself until
 ``--trials`` are done. Finished trials are saved, atomically, as an MCAP demonstration set — the
 format of :meth:`eirl.Demonstrations.save`, which ``eirl irl`` and ``eirl demo --demos`` read; a
-trial interrupted by ``q`` or ``r`` is not kept. When standard input is not a terminal, keys are
-read from it byte by byte (escape sequences included), so sessions can be scripted.
+trial interrupted by ``q`` or ``r`` is not kept, and Ctrl-C aborts the session without writing
+anything. The terminal's mode is restored on every exit. When standard input is not a terminal,
+keys are read from it byte by byte (escape sequences included), so sessions can be scripted.
 """
 
 from __future__ import annotations
