@@ -77,13 +77,71 @@ pub fn check_policy(world: &GridWorld, policy: &[u8]) -> Result<()> {
     Ok(())
 }
 
+/// The chain of a policy on the ice: live states compacted to `0..L`, each with its transitions
+/// to live states and its one-step flows into goals, into holes and of risk.
+struct LiveChain {
+    offsets: Vec<usize>,
+    next: Vec<u32>,
+    prob: Vec<f64>,
+    to_goal: Vec<f64>,
+    to_hole: Vec<f64>,
+    risk_in: Vec<f64>,
+}
+
+impl LiveChain {
+    fn new(world: &GridWorld, policy: &[u8], risk: &[f64]) -> (Self, Vec<u32>) {
+        let (map, model) = (world.map(), world.model());
+        let n = world.n_states();
+        let mut index = vec![u32::MAX; n];
+        let mut live = 0u32;
+        for (s, slot) in index.iter_mut().enumerate() {
+            if !map.is_terminal(s) {
+                *slot = live;
+                live += 1;
+            }
+        }
+        let l = live as usize;
+        let mut chain = LiveChain {
+            offsets: Vec::with_capacity(l + 1),
+            next: Vec::with_capacity(l * 5),
+            prob: Vec::with_capacity(l * 5),
+            to_goal: vec![0.0; l],
+            to_hole: vec![0.0; l],
+            risk_in: vec![0.0; l],
+        };
+        chain.offsets.push(0);
+        for s in (0..n).filter(|&s| !map.is_terminal(s)) {
+            let i = index[s] as usize;
+            let (next, prob) = model.row(s, usize::from(policy[s]));
+            for (&t, &p) in next.iter().zip(prob) {
+                let t = t as usize;
+                chain.risk_in[i] += p * risk[t];
+                match map.tile(t) {
+                    Tile::Goal => chain.to_goal[i] += p,
+                    Tile::Hole => chain.to_hole[i] += p,
+                    _ => {
+                        chain.next.push(index[t]);
+                        chain.prob.push(p);
+                    }
+                }
+            }
+            chain.offsets.push(chain.next.len());
+        }
+        (chain, index)
+    }
+}
+
 /// The exact evaluation of `policy`: the state distribution `d_t` of the chain on the ice is
 /// pushed through the sparse model `T[s, π(s), ·]` for `t = 1 … max_steps`; mass entering a goal
 /// or hole is absorbed (and counted), mass left on the ice after `max_steps` is the truncation
 /// probability. `E[steps] = Σ_{t<max_steps} P(on ice at t)`, `E[R] = Σ_t Σ_s P(s_t = s) 2ℓ(s)`
-/// over the occupied cells. Only the support of `d_t` is visited, so a step costs
-/// `O(nnz of the support)`; propagation stops early once the mass on the ice is below
-/// [`MASS_CUTOFF`] (reported in `unresolved`).
+/// over the occupied cells.
+///
+/// Cost: `O(max_steps · nnz(support of d_t))`. Only the support is visited while it is small
+/// (a deterministic world costs `O(max_steps)`), all live states once it is large. Propagation
+/// stops early once the mass on the ice is below [`MASS_CUTOFF`] (reported in `unresolved`), so
+/// policies that end episodes are fast on any map; a policy that keeps its mass wandering over a
+/// large map for the whole limit (default `2·S` on large maps) pays the full `O(S · nnz)`.
 ///
 /// # Errors
 /// [`Error::PolicyLength`] or [`Error::PolicyAction`].
@@ -98,50 +156,69 @@ pub fn check_policy(world: &GridWorld, policy: &[u8]) -> Result<()> {
 /// ```
 pub fn evaluate_exact(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
     check_policy(world, policy)?;
-    let (map, model) = (world.map(), world.model());
-    let n = world.n_states();
-    let risk = map.risk_values();
-    let start = map.start();
-    let mut cur = vec![0.0f64; n];
-    let mut nxt = vec![0.0f64; n];
-    let mut in_next = vec![false; n];
-    let mut support = vec![start];
-    let mut next_support: Vec<usize> = Vec::new();
-    cur[start] = 1.0;
+    let risk = world.map().risk_values();
+    let start = world.map().start();
+    let (chain, index) = LiveChain::new(world, policy, &risk);
+    let l = chain.to_goal.len();
+    let dense_from = (l / 16).max(64);
+    let mut cur = vec![0.0f64; l];
+    let mut nxt = vec![0.0f64; l];
+    let mut in_next = vec![false; l];
+    let mut support: Vec<u32> = vec![index[start]];
+    let mut next_support: Vec<u32> = Vec::new();
+    let mut dense = false;
+    cur[index[start] as usize] = 1.0;
     let (mut success, mut hole, mut steps, mut mean_risk) = (0.0, 0.0, 0.0, risk[start]);
     let mut alive = 1.0;
     let mut t = 0;
+    let step = |i: usize, m: f64, nxt: &mut [f64], acc: &mut [f64; 3]| {
+        acc[0] += m * chain.to_goal[i];
+        acc[1] += m * chain.to_hole[i];
+        acc[2] += m * chain.risk_in[i];
+        let (lo, hi) = (chain.offsets[i], chain.offsets[i + 1]);
+        for (&j, &p) in chain.next[lo..hi].iter().zip(&chain.prob[lo..hi]) {
+            nxt[j as usize] += m * p;
+        }
+    };
     while t < world.max_steps() && alive >= MASS_CUTOFF {
         steps += alive;
-        for &s in &support {
-            let m = cur[s];
-            cur[s] = 0.0;
-            let (next, prob) = model.row(s, usize::from(policy[s]));
-            for (&s2, &p) in next.iter().zip(prob) {
-                let s2 = s2 as usize;
-                let mp = m * p;
-                mean_risk += mp * risk[s2];
-                match map.tile(s2) {
-                    Tile::Goal => success += mp,
-                    Tile::Hole => hole += mp,
-                    _ => {
-                        nxt[s2] += mp;
-                        if !in_next[s2] {
-                            in_next[s2] = true;
-                            next_support.push(s2);
-                        }
-                    }
+        let mut acc = [0.0; 3];
+        if dense {
+            for (i, &m) in cur.iter().enumerate() {
+                if m != 0.0 {
+                    step(i, m, &mut nxt, &mut acc);
                 }
             }
+            cur.fill(0.0);
+            std::mem::swap(&mut cur, &mut nxt);
+            alive = cur.iter().sum();
+        } else {
+            for &i in &support {
+                let i = i as usize;
+                let m = cur[i];
+                cur[i] = 0.0;
+                let (lo, hi) = (chain.offsets[i], chain.offsets[i + 1]);
+                for &j in &chain.next[lo..hi] {
+                    if !in_next[j as usize] {
+                        in_next[j as usize] = true;
+                        next_support.push(j);
+                    }
+                }
+                step(i, m, &mut nxt, &mut acc);
+            }
+            support.clear();
+            std::mem::swap(&mut support, &mut next_support);
+            std::mem::swap(&mut cur, &mut nxt);
+            alive = 0.0;
+            for &i in &support {
+                in_next[i as usize] = false;
+                alive += cur[i as usize];
+            }
+            dense = support.len() >= dense_from;
         }
-        support.clear();
-        std::mem::swap(&mut support, &mut next_support);
-        std::mem::swap(&mut cur, &mut nxt);
-        alive = 0.0;
-        for &s in &support {
-            in_next[s] = false;
-            alive += cur[s];
-        }
+        success += acc[0];
+        hole += acc[1];
+        mean_risk += acc[2];
         t += 1;
     }
     let finished = t >= world.max_steps();
