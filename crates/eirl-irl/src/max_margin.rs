@@ -146,3 +146,26 @@ pub fn max_margin(mu_e: &[f64], mus: &[Vec<f64>]) -> Result<MarginSolution> {
         wall_time: start.elapsed().as_secs_f64(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn non_solved_statuses_become_errors_naming_them() {
+        assert_eq!(check_status("max-margin SOCP", SolverStatus::Solved).unwrap(), "Solved");
+        assert_eq!(check_status("max-margin SOCP", SolverStatus::AlmostSolved).unwrap(), "AlmostSolved");
+        for status in [
+            SolverStatus::PrimalInfeasible,
+            SolverStatus::DualInfeasible,
+            SolverStatus::MaxIterations,
+            SolverStatus::NumericalError,
+            SolverStatus::InsufficientProgress,
+        ] {
+            let e = check_status("simplex QP", status).unwrap_err();
+            let name = format!("{status:?}");
+            assert_eq!(e, Error::Solver { problem: "simplex QP", status: name.clone() });
+            assert!(e.to_string().contains(&name), "{e}");
+        }
+    }
+}

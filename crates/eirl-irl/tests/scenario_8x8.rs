@@ -94,3 +94,15 @@ fn projection_keeps_the_best_iterate() {
 fn eirl_distance(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
 }
+
+#[test]
+fn q_learning_as_the_inner_solver() {
+    let (world, phi, mu_e, _) = setup();
+    let inner = eirl_irl::InnerSolver::QLearning(QParams { episodes: 20_000, seed: 4, ..Default::default() });
+    let params = ApprenticeshipParams { inner, max_iter: 10, ..Default::default() };
+    let report = apprenticeship(&world, &phi, &mu_e, &params).unwrap();
+    eprintln!("q-learning inner: {:?} margins {:?}", report.status, report.margins);
+    assert!(report.iterations >= 1 && report.inner_times.len() == report.policies.len());
+    let path = greedy_path(&world, report.policy(), 200);
+    assert!(world.map().goals().contains(path.last().unwrap()), "{path:?}");
+}
