@@ -258,3 +258,18 @@ def test_channel_routes_intended_actions_through_the_decoder(rust: bool, monkeyp
         assert decoded == decoder.predict(windows[window])
         assert executed == decoder.action(decoded)
     assert Channel().send(2) == (2, None, None)
+
+
+@needs_demonstrations
+def test_saved_session_is_a_zstd_mcap_file_that_the_mcap_package_reads(tmp_path: Path) -> None:
+    reader = pytest.importorskip("mcap.reader")
+    out = tmp_path / "s.mcap"
+    r = drive_pipe(["--out", str(out), "--operator", "cy"], b"lllllllsssssss", tmp_path)
+    assert r.returncode == 0, r.stderr
+    with out.open("rb") as f:
+        messages = list(reader.make_reader(f).iter_messages())
+    topics = [channel.topic for _, channel, _ in messages]
+    assert topics == ["/eirl/episode"] + ["/eirl/step"] * 14
+    with out.open("rb") as f:
+        summary = reader.make_reader(f).get_summary()
+    assert summary is not None and {c.compression for c in summary.chunk_indexes} == {"zstd"}
