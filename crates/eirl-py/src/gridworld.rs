@@ -8,6 +8,9 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use std::sync::Arc;
 
+/// The sparse model as numpy CSR arrays `(indptr, next_states, probs)`.
+type CsrArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>);
+
 /// Largest dense transition matrix `transition_matrix()` builds (512 MiB).
 const DENSE_LIMIT: u128 = 512 << 20;
 
@@ -290,10 +293,7 @@ impl PyGridWorld {
     }
 
     /// The sparse model as CSR arrays `(indptr, next_states, probs)`, rows indexed by `s*4 + a`.
-    fn transition_model<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>) {
+    fn transition_model<'py>(&self, py: Python<'py>) -> CsrArrays<'py> {
         let m = self.world.model();
         let n = m.n_states();
         let mut indptr = Vec::with_capacity(n * 4 + 1);
