@@ -49,11 +49,14 @@ fn bench(c: &mut Criterion) {
     let params = ApprenticeshipParams::default();
     let report = apprenticeship(&world, &phi, &mu_e, &params).expect("run");
     println!(
-        "8x8 max-margin: {:?} after {} iterations, final t = {:.2e}, {:.3} ms in total",
+        "8x8 max-margin: {:?} after {} iterations, final t = {:.2e}, {:.3} ms in total ({:.3} ms in value \
+         iteration, {:.3} ms Clarabel SOCP solve time)",
         report.status,
         report.iterations,
         report.margins.last().copied().unwrap_or(f64::NAN),
-        report.total_time * 1e3
+        report.total_time * 1e3,
+        report.inner_times.iter().sum::<f64>() * 1e3,
+        report.solver_times.iter().sum::<f64>() * 1e3
     );
     let mut g = quick(c, "irl");
     g.bench_function("max_margin_run_8x8_exact_mu", |b| {
