@@ -82,7 +82,7 @@ pub(crate) fn check_mus(mu_e: &[f64], mus: &[Vec<f64>]) -> Result<()> {
 /// Solves the max-margin SOCP for `μ_E` against the learners' `mus`.
 ///
 /// # Errors
-/// [`Error::NoDemonstrations`]-free: [`Error::InvalidParameter`] when `mus` is empty (the margin
+/// [`Error::InvalidParameter`] when `mus` is empty (the margin
 /// is then unbounded), [`Error::BadFeatures`] for mismatched or non-finite vectors,
 /// [`Error::Solver`] when Clarabel does not solve it.
 ///
