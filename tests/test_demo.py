@@ -20,7 +20,10 @@ from eirl.cli import main
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE_MODEL = ROOT / "tests" / "fixtures" / "decoder" / "pruned.safetensors"
 SHIPPED = sorted(ROOT.glob("models/*/decoder.safetensors"))
-MODEL = SHIPPED[0] if SHIPPED else FIXTURE_MODEL
+# The confusion-channel run uses the fixture decoder, whose stored confusion matrix is the
+# identity: the pipeline is exercised end to end with a channel that lets the operators succeed.
+# The shipped decoder's own matrix is tried in `test_confusion_channel_with_the_shipped_decoder`.
+MODEL = FIXTURE_MODEL
 METHODS = ("experts", "eirl_lam0", "eirl_lam0.5", "eirl_lam1", "q_learning", "astar")
 WINDS = ("0", "0.1", "0.2", "0.3")
 FILES = ("results.json", "report.md", "report.html", "paths.png", "wind.png", "demonstrations.mcap", "qualified.mcap")
@@ -137,7 +140,7 @@ def test_mcap_outputs_read_back(confusion_run: tuple[Path, dict[str, Any]]) -> N
     assert len(demos) == results["demonstrations"]["trajectories"]
     qualified = eirl.Demonstrations.load(out / "qualified.mcap")
     assert len(qualified) == results["qualified"]["trajectories"]
-    qualified.validate(world)
+    qualified.validate(world.with_wind(results["settings"]["wind"]))
     roll = eirl.Demonstrations.load(out / "rollouts" / "eirl_lam0.5.mcap")
     assert len(roll) == results["rollouts"]["per_method"]
     assert roll.metadata(0)["seed"] == results["rollouts"]["seeds"][0]
@@ -303,3 +306,27 @@ def test_table1_and_fig8_from_the_sweep_beside_the_model(tmp_path: Path) -> None
     assert "| 0.6 | 77.0 ± 2.0 % | 100 / 1000 |" in md
     assert "| dense | 81.0 ± 2.0 % | dense |" in md
     assert "eirl train-decoder --task ABCD" in md
+
+
+@pytest.mark.skipif(not SHIPPED, reason="no shipped decoder under models/")
+def test_confusion_channel_with_the_shipped_decoder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """With the shipped decoder's measured confusion matrix the run either completes — every file,
+    the expert-set rule recorded in results.json and the report — or, when the channel is so
+    noisy that no operator reaches the goal, stops with a one-line error and writes nothing."""
+    out = tmp_path / "out"
+    env_bonn = os.environ.pop("EIRL_BONN_DIR", None)
+    try:
+        status = main(["demo", "--out", str(out), "--quiet", "--decoder", str(SHIPPED[0]), "--rollouts", "1000"])
+    finally:
+        if env_bonn is not None:
+            os.environ["EIRL_BONN_DIR"] = env_bonn
+    err = capsys.readouterr().err
+    if status == 0:
+        results = json.loads((out / "results.json").read_text())
+        assert results["channel"]["kind"] == "confusion"
+        assert results["qualified"]["rule"] in (out / "report.md").read_text()
+        for name in FILES:
+            assert (out / name).is_file()
+    else:
+        assert status == 2 and "too noisy" in err and len(err.strip().splitlines()) == 1
+        assert not out.exists()

@@ -252,27 +252,38 @@ def demos_summary(grid: eirl.GridMap, demos: eirl.Demonstrations) -> dict[str, A
     }
 
 
-def qualify(world: eirl.GridWorld, demos: eirl.Demonstrations) -> tuple[eirl.Demonstrations, dict[str, Any]]:
-    """The expert set: the qualified trajectories (goal, no wind push, shortest length); when
-    fewer than ``min_qualified`` qualify — a noisy channel rarely gives a shortest path — the
-    trajectories that reached the goal with no wind push, and the rule used is recorded."""
+def qualify(
+    world: eirl.GridWorld, demos: eirl.Demonstrations
+) -> tuple[eirl.Demonstrations, dict[str, Any], eirl.GridWorld]:
+    """The expert set, the rule that chose it, and the world to learn on.
+
+    The qualified trajectories (goal, no wind push, shortest length, method.md §8) when at least
+    ``min_qualified`` qualify. A noisy channel rarely gives a shortest path, so then, in turn:
+    every trajectory that reached the goal with no wind push; every trajectory that reached the
+    goal (learned on the world with the trials' wind, the only one that explains the pushes). The
+    rule used is recorded; with no trajectory at the goal there is nothing to learn from (error)."""
     strict = demos.qualified(world)
     need = DEFAULTS["min_qualified"]
     info: dict[str, Any] = {"strict": len(strict), "min_qualified": need}
     if len(strict) >= need:
-        return strict, dict(info, rule="strict: goal, no wind push, shortest length")
+        return strict, dict(info, rule="strict: goal, no wind push, shortest length"), world
     goals = set(world.map.goals)
-    keep = [
-        i for i in range(len(demos)) if demos.states(i)[-1] in goals and not demos.metadata(i)["wind_pushed"]
-    ]
-    if not keep:
+    at_goal = [i for i in range(len(demos)) if demos.states(i)[-1] in goals]
+    calm = [i for i in at_goal if not demos.metadata(i)["wind_pushed"]]
+    if not at_goal:
         raise ValueError(
-            f"no trajectory of {len(demos)} reached the goal without a wind push: nothing to learn from"
+            f"none of the {len(demos)} trajectories reached the goal: the command channel is too noisy "
+            "to demonstrate anything (see the decoder's confusion matrix)"
         )
-    relaxed = eirl.select_demonstrations(demos, keep)
-    note = (f"only {len(strict)} trajectories met the strict rule (fewer than {need}): the expert set is "
-            "every trajectory that reached the goal with no wind push")  # fmt: skip
-    return relaxed, dict(info, rule="relaxed: goal, no wind push", note=note)
+    why = f"only {len(strict)} trajectories met the strict rule (fewer than {need})"
+    if len(calm) >= need or len(calm) == len(at_goal):
+        note = f"{why}: the expert set is every trajectory that reached the goal with no wind push"
+        return eirl.select_demonstrations(demos, calm), dict(info, rule="relaxed: goal, no wind push", note=note), world
+    wind = max(float(demos.metadata(i)["wind"]) for i in at_goal)
+    note = (f"{why} and {len(calm)} reached the goal unpushed: the expert set is every trajectory that "
+            f"reached the goal, wind pushes included, learned on the world with wind {wind:g}")  # fmt: skip
+    learn_world = world.with_wind(wind) if wind > 0 else world
+    return eirl.select_demonstrations(demos, at_goal), dict(info, rule="relaxed: goal", note=note), learn_world
 
 
 def channel_stats(demos: eirl.Demonstrations) -> dict[str, Any]:
@@ -334,14 +345,14 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
         )
         results["channel"]["executed"] = channel_stats(demos)
         source = "simulated operators"
-    qualified, rule = qualify(world, demos)
+    qualified, rule, learn_world = qualify(world, demos)
     results["demonstrations"] = dict(demos_summary(grid, demos), source=source, file="demonstrations.mcap")
     results["qualified"] = dict(demos_summary(grid, qualified), file="qualified.mcap", **rule)
     log(f"{len(qualified)} of {len(demos)} trajectories qualified ({rule['rule']})")
 
     ap = DEFAULTS["apprenticeship"]
     log(f"apprenticeship learning ({ap['method']})")
-    learned = stages.learn_reward(world, qualified, ap["method"], ap["gamma"], ap["epsilon"], ap["max_iter"])
+    learned = stages.learn_reward(learn_world, qualified, ap["method"], ap["gamma"], ap["epsilon"], ap["max_iter"])
     results["apprenticeship"] = learned
     reward = np.asarray(learned["state_reward"])
 
