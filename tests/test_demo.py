@@ -303,7 +303,7 @@ def test_table1_and_fig8_from_the_sweep_beside_the_model(tmp_path: Path) -> None
     assert results["decoder_cv"]["tables"]["segment"]["0.6"]["accuracy_mean"] == 0.77
     assert (out / "pruning.png").is_file() and "pruning.png" in results["figures"]
     md = (out / "report.md").read_text()
-    assert "| 0.6 | 77.0 ± 2.0 % | 100 / 1000 |" in md
+    assert "| 0.6 (this decoder) | 77.0 ± 2.0 % | 100 / 1000 |" in md
     assert "| dense | 81.0 ± 2.0 % | dense |" in md
     assert "eirl train-decoder --task ABCD" in md
 

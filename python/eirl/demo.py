@@ -405,13 +405,16 @@ def decoder_cv(decoder_path: Path | None) -> dict[str, Any] | None:
             raise ValueError(f"decoder metrics {sweep} are not JSON: {e}") from e
         if isinstance(m, dict) and isinstance(m.get("cv"), dict):
             tables = {p: v.get("table", {}) for p, v in m["cv"].items() if isinstance(v, dict)}
-            return {"source": str(sweep), "task": m.get("task"), "command": m.get("command"), "tables": tables}
+            rate = f"{eirl.Decoder.load(decoder_path).pruning_rate:g}"
+            return {"source": str(sweep), "task": m.get("task"), "command": m.get("command"), "tables": tables,
+                    "model_rate": rate}  # fmt: skip
     metrics = eirl.Decoder.load(decoder_path).metrics
     cv = metrics.get("cv")
     if not isinstance(cv, dict) or not cv:
         return {"source": str(decoder_path), "tables": {}}
     rate = f"{eirl.Decoder.load(decoder_path).pruning_rate:g}"
-    return {"source": str(decoder_path), "tables": {p: {rate: row} for p, row in cv.items() if isinstance(row, dict)}}
+    tables = {p: {rate: row} for p, row in cv.items() if isinstance(row, dict)}
+    return {"source": str(decoder_path), "tables": tables, "model_rate": rate}
 
 
 def write_outputs(out_dir: Path, results: dict[str, Any], objs: dict[str, Any], seed: int, log: Progress) -> None:

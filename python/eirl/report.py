@@ -240,7 +240,7 @@ def table1(cv: dict[str, Any] | None) -> list[Block]:
     head = ["pruning rate", *[f"{p} protocol" for p in protocols], "nonzero / total"]
     body = []
     for k in keys:
-        row = [k]
+        row = [k + (" (this decoder)" if k == cv.get("model_rate") else "")]
         nz = None
         for p in protocols:
             r = tables[p].get(k)
