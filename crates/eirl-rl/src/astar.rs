@@ -61,17 +61,20 @@ impl<'m> Astar<'m> {
             g1: vec![0; n],
             parent: vec![0; n],
             closed: vec![false; n],
-            touched: Vec::new(),
-            heap: BinaryHeap::new(),
+            // Reserved up front (pages are only touched when used): a large search then never
+            // copies its frontier on growth.
+            touched: Vec::with_capacity(n),
+            heap: BinaryHeap::with_capacity(n),
         }
     }
 
-    /// Manhattan distance from `s` to the nearest goal.
+    /// Manhattan distance from cell `(r, c)` to the nearest goal.
     #[inline]
-    fn h(&self, s: usize) -> u32 {
-        let cols = self.map.cols();
-        let (r, c) = ((s / cols) as u32, (s % cols) as u32);
-        self.goal_rc.iter().map(|&(gr, gc)| r.abs_diff(gr) + c.abs_diff(gc)).min().unwrap_or(0)
+    fn h(&self, r: u32, c: u32) -> u32 {
+        match self.goal_rc.as_slice() {
+            [(gr, gc)] => r.abs_diff(*gr) + c.abs_diff(*gc),
+            goals => goals.iter().map(|&(gr, gc)| r.abs_diff(gr) + c.abs_diff(gc)).min().unwrap_or(0),
+        }
     }
 
     fn reset(&mut self) {
@@ -85,8 +88,7 @@ impl<'m> Astar<'m> {
     }
 
     #[inline]
-    fn push(&mut self, s: usize, g: u32, seq: &mut u32) {
-        let h = self.h(s);
+    fn push(&mut self, s: usize, h: u32, g: u32, seq: &mut u32) {
         let tie = match self.opts.tie {
             TieBreak::LowH => h,
             TieBreak::LowG => g,
@@ -112,7 +114,9 @@ impl<'m> Astar<'m> {
         let mut seq = 0u32;
         self.g1[from] = 1;
         self.touched.push(from as u32);
-        self.push(from, 0, &mut seq);
+        let cols = map.cols();
+        let (rows, cols32) = (map.rows() as u32, cols as u32);
+        self.push(from, self.h((from / cols) as u32, (from % cols) as u32), 0, &mut seq);
         while let Some(Reverse(key)) = self.heap.pop() {
             let s = (key & 0xffff_ffff) as usize;
             if self.closed[s] {
@@ -130,9 +134,17 @@ impl<'m> Astar<'m> {
                 return Ok(path);
             }
             let ng1 = self.g1[s] + 1;
+            let (r, c) = ((s / cols) as u32, (s % cols) as u32);
             for a in self.opts.order {
-                let t = map.neighbor(s, a);
-                if t == s || tiles[t] == Tile::Hole {
+                // The neighbour without a division: a move into the border is skipped.
+                let (t, tr, tc) = match a {
+                    Action::Left if c > 0 => (s - 1, r, c - 1),
+                    Action::Down if r + 1 < rows => (s + cols, r + 1, c),
+                    Action::Right if c + 1 < cols32 => (s + 1, r, c + 1),
+                    Action::Up if r > 0 => (s - cols, r - 1, c),
+                    _ => continue,
+                };
+                if tiles[t] == Tile::Hole {
                     continue;
                 }
                 let old = self.g1[t];
@@ -144,7 +156,7 @@ impl<'m> Astar<'m> {
                 }
                 self.g1[t] = ng1;
                 self.parent[t] = s as u32;
-                self.push(t, ng1 - 1, &mut seq);
+                self.push(t, self.h(tr, tc), ng1 - 1, &mut seq);
             }
         }
         Err(Error::Unreachable { from })

@@ -15,7 +15,7 @@ pub fn greedy_policy(q: &[f64]) -> Vec<u8> {
 
 /// The index of the largest of four values, lowest index on ties.
 #[inline]
-pub(crate) fn argmax4(row: &[f64]) -> usize {
+fn argmax4(row: &[f64]) -> usize {
     let mut best = 0;
     let mut v = row[0];
     for (a, &x) in row.iter().enumerate().skip(1) {

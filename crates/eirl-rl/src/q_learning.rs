@@ -1,10 +1,10 @@
 //! Tabular Q-learning with ε-greedy exploration and a behaviour hook.
 
 use crate::error::{Result, ensure};
-use crate::policy::{argmax4, greedy_policy};
+use crate::policy::greedy_policy;
 use crate::reward::Reward;
 use eirl_gridworld::{GridWorld, Tile};
-use rand::{Rng, SeedableRng};
+use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// The exploration rate over the episodes `e = 0 .. E−1`.
@@ -146,8 +146,10 @@ impl QLearning {
 ///
 /// An episode ends on a hole or goal or after the step limit (a truncation bootstraps as
 /// usual). `Q` starts at 0. Flat arrays, no allocation per step. Randomness: one ChaCha8 stream
-/// seeded with `seed`; one uniform `u` per step decides exploration (`u < ε`) and, reused as
-/// `⌊4u/ε⌋`, the random action; a transition row with a single next state draws nothing.
+/// seeded with `seed`; per ε-greedy step one 32-bit draw `x` explores iff `x < thr`, with
+/// `thr = ⌊ε·2³²⌋` rounded down to a multiple of 4 (ε quantised to ~1e-9), and then takes
+/// action `x mod 4` (exactly uniform); a transition row with a single next state draws nothing,
+/// a stochastic one draws one uniform `f64` for the model's inverse CDF.
 ///
 /// # Errors
 /// [`crate::Error::InvalidParameter`] from [`QParams::check`]; a bad per-state reward.
@@ -173,26 +175,47 @@ pub fn q_learning(
     let (model, map) = (world.model(), world.map());
     let n = world.n_states();
     let max_steps = params.max_steps.unwrap_or_else(|| world.max_steps());
-    // 0 frozen, 1 hole, 2 goal: terminal = kind != 0.
-    let kind: Vec<u8> = map
+    // Per state: the reward for entering it and its kind (0 ice, 1 hole, 2 goal).
+    let enter: Vec<(f64, u8)> = map
         .tiles()
         .iter()
-        .map(|t| match t {
-            Tile::Hole => 1,
-            Tile::Goal => 2,
-            _ => 0,
+        .zip(r.iter())
+        .map(|(t, &r)| {
+            let kind = match t {
+                Tile::Hole => 1,
+                Tile::Goal => 2,
+                _ => 0,
+            };
+            (r, kind)
+        })
+        .collect();
+    // Per (s, a): when the row has a single entry, its next state with that state's reward and
+    // kind (one load on the critical path); else `STOCHASTIC` and the draw decides.
+    const STOCHASTIC: u32 = u32::MAX;
+    let single: Vec<[Edge; 4]> = (0..n)
+        .map(|s| {
+            std::array::from_fn(|a| {
+                let (next, _) = model.row(s, a);
+                if next.len() == 1 {
+                    let (reward, kind) = enter[next[0] as usize];
+                    Edge { next: next[0], kind, reward }
+                } else {
+                    Edge { next: STOCHASTIC, kind: 0, reward: 0.0 }
+                }
+            })
         })
         .collect();
     let (alpha, gamma) = (params.alpha, params.gamma);
-    let mut q = vec![0.0f64; n * 4];
+    let mut q = vec![[0.0f64; 4]; n];
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     let start = map.start();
     let (mut successes, mut steps) = (0usize, 0usize);
     for e in 0..params.episodes {
-        let eps = params.epsilon.at(e, params.episodes);
+        // Explore iff a 32-bit draw x < thr; thr is a multiple of 4, so then x & 3 is uniform.
+        let thr = ((params.epsilon.at(e, params.episodes) * 4_294_967_296.0) as u64) & !3;
         let mut s = start;
         for _ in 0..max_steps {
-            let row = &q[s * 4..s * 4 + 4];
+            let row = &q[s];
             let hooked = match behaviour.as_mut() {
                 Some(b) => b.choose(s, row, &mut rng).filter(|&a| a < 4),
                 None => None,
@@ -200,27 +223,51 @@ pub fn q_learning(
             let a = match hooked {
                 Some(a) => a,
                 None => {
-                    let u: f64 = rng.random();
-                    if u < eps { ((u / eps * 4.0) as usize).min(3) } else { argmax4(row) }
+                    let x = u64::from(rng.next_u32());
+                    if x < thr { (x & 3) as usize } else { argmax_row(row) }
                 }
             };
-            let (next, _) = model.row(s, a);
-            let s_next = if next.len() == 1 { next[0] as usize } else { model.sample(s, a, rng.random()) };
-            let k = kind[s_next];
-            let mut target = r[s_next];
-            if k == 0 {
-                let nr = &q[s_next * 4..s_next * 4 + 4];
-                target += gamma * nr[0].max(nr[1]).max(nr[2]).max(nr[3]);
-            }
-            let qa = &mut q[s * 4 + a];
+            let edge = single[s][a];
+            let (s_next, reward, kind) = if edge.next != STOCHASTIC {
+                (edge.next as usize, edge.reward, edge.kind)
+            } else {
+                let s_next = model.sample(s, a, rng.random());
+                let (reward, kind) = enter[s_next];
+                (s_next, reward, kind)
+            };
+            let target = if kind == 0 {
+                let nr = &q[s_next];
+                reward + gamma * nr[0].max(nr[1]).max(nr[2].max(nr[3]))
+            } else {
+                reward
+            };
+            let qa = &mut q[s][a];
             *qa += alpha * (target - *qa);
             steps += 1;
             s = s_next;
-            if k != 0 {
-                successes += usize::from(k == 2);
+            if kind != 0 {
+                successes += usize::from(kind == 2);
                 break;
             }
         }
     }
+    let q: Vec<f64> = q.into_iter().flatten().collect();
     Ok(QLearning { q, episodes: params.episodes, successes, steps })
+}
+
+/// The first index of the largest of four Q values (NaN-free: Q stays finite), as a two-level
+/// tournament in which a strict `>` keeps the lower index on ties.
+#[inline]
+fn argmax_row(r: &[f64; 4]) -> usize {
+    let w01 = usize::from(r[1] > r[0]);
+    let w23 = 2 + usize::from(r[3] > r[2]);
+    if r[w23] > r[w01] { w23 } else { w01 }
+}
+
+/// A deterministic transition, precomputed.
+#[derive(Clone, Copy)]
+struct Edge {
+    next: u32,
+    kind: u8,
+    reward: f64,
 }
