@@ -268,6 +268,12 @@ def blocks(results: dict[str, Any], grid: eirl.GridMap, figures: dict[str, str])
               f"pipeline time {results.get('seconds_pipeline', 0.0):.2f} s."),  # fmt: skip
         ("p", f"**Command channel: {ch['kind']}.** {ch['note']}."),
     ]
+    if "matrix" in ch:
+        names = ch.get("decoder", {}).get("class_names") or [str(i) for i in range(len(ch["matrix"]))]
+        out.append(("p", "The confusion channel's matrix (row: the intended action's class; column: the decoded "
+                         f"class; cross-validation protocol {ch.get('protocol') or 'unknown'}):"))  # fmt: skip
+        out.append(("table", ["class", *[str(j) for j in range(len(names))]],
+                    [[f"{i}: {n}", *[f"{p:.2f}" for p in row]] for i, (n, row) in enumerate(zip(names, ch["matrix"]))]))  # fmt: skip
     if "pool_accuracy" in ch:
         out.append(("p", f"The decoder classified {100 * ch['pool_accuracy']:.1f} % of the {ch['windows']} pool windows correctly."))
     if ch.get("executed", {}).get("rate") is not None:
