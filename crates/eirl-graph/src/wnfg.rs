@@ -109,11 +109,10 @@ pub fn wnfg(window: &[f32], n: usize, domain: Domain) -> Result<Csr> {
     for i in 0..len {
         let lo = i.saturating_sub(n);
         let hi = (i + n).min(len - 1);
-        for j in lo..=hi {
-            if j != i {
-                indices.push(j as u32);
-                data.push((x[i] - x[j]) / i.abs_diff(j) as f32);
-            }
+        let xi = x[i];
+        for j in (lo..i).chain(i + 1..=hi) {
+            indices.push(j as u32);
+            data.push((xi - x[j]) / i.abs_diff(j) as f32);
         }
         indptr.push(indices.len());
     }
