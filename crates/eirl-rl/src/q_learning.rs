@@ -127,12 +127,34 @@ pub struct QLearning {
     pub successes: usize,
     /// Steps taken over all episodes.
     pub steps: usize,
+    /// Per state, a bit mask of the actions taken there at least once (bit `a` for action `a`).
+    pub tried: Vec<u8>,
 }
 
 impl QLearning {
-    /// The greedy policy of `q` ([`greedy_policy`]: lowest action index among exact maxima).
+    /// The greedy policy: per state the action of largest `Q(s, a)` **among the actions tried
+    /// there** (an untried action's `Q = 0` is its initial value, not an estimate), lowest index
+    /// on ties; a state where nothing was tried falls back to [`greedy_policy`] over all four.
+    ///
+    /// This matters when a behaviour hook narrows exploration: with full expert reliance (λ = 1)
+    /// only the experts' action is ever tried at the states they visited, and its learned value
+    /// may well be below the untouched zeros of the other actions.
     pub fn policy(&self) -> Vec<u8> {
-        greedy_policy(&self.q)
+        let mut policy = greedy_policy(&self.q);
+        for (s, (row, &mask)) in self.q.chunks_exact(4).zip(&self.tried).enumerate() {
+            if mask != 0 && mask != 0b1111 {
+                let mut best: Option<(usize, f64)> = None;
+                for (a, &v) in row.iter().enumerate() {
+                    if mask & (1 << a) != 0 && best.is_none_or(|(_, b)| v > b) {
+                        best = Some((a, v));
+                    }
+                }
+                if let Some((a, _)) = best {
+                    policy[s] = a as u8;
+                }
+            }
+        }
+        policy
     }
 }
 
@@ -207,6 +229,7 @@ pub fn q_learning(
         .collect();
     let (alpha, gamma) = (params.alpha, params.gamma);
     let mut q = vec![[0.0f64; 4]; n];
+    let mut tried = vec![0u8; n];
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     let start = map.start();
     let (mut successes, mut steps) = (0usize, 0usize);
@@ -243,6 +266,7 @@ pub fn q_learning(
             };
             let qa = &mut q[s][a];
             *qa += alpha * (target - *qa);
+            tried[s] |= 1 << a;
             steps += 1;
             s = s_next;
             if kind != 0 {
@@ -252,7 +276,7 @@ pub fn q_learning(
         }
     }
     let q: Vec<f64> = q.into_iter().flatten().collect();
-    Ok(QLearning { q, episodes: params.episodes, successes, steps })
+    Ok(QLearning { q, episodes: params.episodes, successes, steps, tried })
 }
 
 /// The first index of the largest of four Q values (NaN-free: Q stays finite), as a two-level

@@ -95,6 +95,42 @@ fn behaviour_hook_overrides_the_choice() {
     assert!(ql.q[2] < 0.0 && ql.q[0] == 0.0, "only RIGHT was taken at the start");
 }
 
+/// Full expert reliance: the safe path of risk 4 (right along the top row, then down the last
+/// column) is forced at every state on it.
+struct SafePath;
+
+impl Behaviour for SafePath {
+    fn choose(&mut self, state: usize, _q_row: &[f64], _rng: &mut ChaCha8Rng) -> Option<usize> {
+        match state {
+            0..=6 => Some(2),
+            s if s % 8 == 7 => Some(1),
+            _ => None,
+        }
+    }
+}
+
+#[test]
+fn greedy_policy_ranks_only_tried_actions() {
+    // With the shaped reward every forced action's value is below the untried zeros beside it;
+    // the policy must still follow the forced (tried) actions, not an untried LEFT.
+    let world = det8(RewardSchedule::SHAPED);
+    let p = QParams { episodes: 200, ..Default::default() };
+    let ql = q_learning(&world, Reward::Schedule, &p, Some(&mut SafePath)).unwrap();
+    assert_eq!(ql.tried[0], 0b0100, "only RIGHT is ever taken at the start");
+    let policy = ql.policy();
+    let mut s = 0;
+    let mut path = vec![s];
+    while s != 63 && path.len() < 20 {
+        s = world.map().neighbor(s, eirl_gridworld::Action::from_index(i64::from(policy[s])).unwrap());
+        path.push(s);
+    }
+    assert_eq!(path.len(), 15, "the greedy path is the forced 14-step path: {path:?}");
+    assert_eq!(world.map().path_risk(&path).unwrap().total, 4.0);
+    // States never visited fall back to the plain greedy choice over all four actions.
+    assert_eq!(ql.tried[9], 0);
+    assert_eq!(policy[9], eirl_rl::greedy_policy(&ql.q)[9]);
+}
+
 #[test]
 fn step_limit_caps_every_episode() {
     let world = det8(RewardSchedule::SHAPED);
