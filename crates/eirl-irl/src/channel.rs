@@ -14,8 +14,11 @@ pub struct Command {
     pub executed: u8,
     /// The EEG window sent through the decoder, when there is one.
     pub window: Option<u64>,
-    /// The class the decoder returned, when there is one.
+    /// The class the decoder returned, when there is one (for a vote: the winning class).
     pub decoded: Option<u8>,
+    /// How many windows were decoded for this command (1 without voting); with voting,
+    /// `window` is the first of them.
+    pub votes: u32,
 }
 
 /// Intended action → executed action (+ optional window id and decoded class).
@@ -28,6 +31,12 @@ pub trait CommandChannel {
 
     /// A short name for metadata (`"perfect"`, `"confusion"`, `"decoder"`).
     fn name(&self) -> &str;
+
+    /// The decoder's logits for the window of the last [`send`](Self::send), when the channel
+    /// has a real decoder (used by [`Voting`](crate::Voting) to break ties); `None` by default.
+    fn last_logits(&self) -> Option<&[f32]> {
+        None
+    }
 }
 
 /// Executes exactly the intended action.
@@ -36,7 +45,7 @@ pub struct PerfectChannel;
 
 impl CommandChannel for PerfectChannel {
     fn send(&mut self, intended: u8, _rng: &mut ChaCha8Rng) -> Result<Command> {
-        Ok(Command { executed: intended, window: None, decoded: None })
+        Ok(Command { executed: intended, window: None, decoded: None, votes: 1 })
     }
 
     fn name(&self) -> &str {
@@ -134,10 +143,25 @@ impl CommandChannel for ConfusionChannel {
             executed: self.class_to_action[j],
             window: None,
             decoded: Some(u8::try_from(j).unwrap_or(u8::MAX)),
+            votes: 1,
         })
     }
 
     fn name(&self) -> &str {
         "confusion"
+    }
+}
+
+impl<C: CommandChannel + ?Sized> CommandChannel for Box<C> {
+    fn send(&mut self, intended: u8, rng: &mut ChaCha8Rng) -> Result<Command> {
+        (**self).send(intended, rng)
+    }
+
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+
+    fn last_logits(&self) -> Option<&[f32]> {
+        (**self).last_logits()
     }
 }

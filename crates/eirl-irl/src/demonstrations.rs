@@ -23,6 +23,10 @@ pub struct DemoStep {
     /// For EEG-driven steps: the class the decoder returned.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub decoded: Option<u8>,
+    /// For voted commands: how many windows were decoded (`window` is the first of them, and
+    /// `decoded` the winning class). Absent for one window per command.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub votes: Option<u32>,
     /// Whether wind pushed the agent off the executed move on this step.
     #[serde(default)]
     pub wind_pushed: bool,
@@ -31,7 +35,7 @@ pub struct DemoStep {
 impl DemoStep {
     /// A plain step with no channel information and no wind push.
     pub fn new(s: usize, a: u8, s_next: usize) -> Self {
-        Self { s, a, s_next, intended: None, window: None, decoded: None, wind_pushed: false }
+        Self { s, a, s_next, intended: None, window: None, decoded: None, votes: None, wind_pushed: false }
     }
 }
 

@@ -41,6 +41,7 @@ mod mcap_io;
 mod mixture;
 mod operators;
 mod planner;
+mod voting;
 
 pub use apprenticeship::{
     ApprenticeshipParams, ApprenticeshipReport, InnerSolver, Method, Status, apprenticeship,
@@ -58,3 +59,4 @@ pub use mcap_io::{EPISODE_TOPIC, STEP_TOPIC, from_mcap_bytes, read_mcap, to_mcap
 pub use mixture::{Mixture, nearest_mixture};
 pub use operators::{OperatorModel, OperatorReward, ProtocolParams, simulate_operators};
 pub use planner::{ExpertGuide, eirl_plan};
+pub use voting::Voting;

@@ -21,7 +21,7 @@ pub const EPISODE_TOPIC: &str = "/eirl/episode";
 pub const STEP_TOPIC: &str = "/eirl/step";
 
 const EPISODE_SCHEMA: &str = r#"{"title":"eirl.Episode","type":"object","properties":{"episode":{"type":"integer","minimum":0},"operator":{"type":"string"},"trial":{"type":"integer","minimum":0},"wind":{"type":"number"},"seed":{"type":"integer","minimum":0},"n_steps":{"type":"integer","minimum":0}},"required":["episode","operator","trial","wind","n_steps"]}"#;
-const STEP_SCHEMA: &str = r#"{"title":"eirl.Step","type":"object","properties":{"episode":{"type":"integer","minimum":0},"t":{"type":"integer","minimum":0},"s":{"type":"integer","minimum":0},"a":{"type":"integer","minimum":0,"maximum":3},"s_next":{"type":"integer","minimum":0},"intended":{"type":"integer","minimum":0,"maximum":3},"window":{"type":"integer","minimum":0},"decoded":{"type":"integer","minimum":0},"wind_pushed":{"type":"boolean"}},"required":["episode","t","s","a","s_next","wind_pushed"]}"#;
+const STEP_SCHEMA: &str = r#"{"title":"eirl.Step","type":"object","properties":{"episode":{"type":"integer","minimum":0},"t":{"type":"integer","minimum":0},"s":{"type":"integer","minimum":0},"a":{"type":"integer","minimum":0,"maximum":3},"s_next":{"type":"integer","minimum":0},"intended":{"type":"integer","minimum":0,"maximum":3},"window":{"type":"integer","minimum":0},"decoded":{"type":"integer","minimum":0},"votes":{"type":"integer","minimum":1},"wind_pushed":{"type":"boolean"}},"required":["episode","t","s","a","s_next","wind_pushed"]}"#;
 
 #[derive(Serialize, Deserialize)]
 struct EpisodeMsg {

@@ -280,6 +280,7 @@ pub fn simulate_operators(
                     intended: Some(intended),
                     window: cmd.window,
                     decoded: cmd.decoded,
+                    votes: (cmd.votes > 1).then_some(cmd.votes),
                     wind_pushed: s2 != s1,
                 });
                 s = s2;

@@ -11,7 +11,7 @@ use crate::gridworld::{PyGridMap, PyGridWorld, gridworld_err};
 use crate::rl::rl_err;
 use eirl_irl::{
     ApprenticeshipParams, ApprenticeshipReport, CommandChannel, ConfusionChannel, Demonstrations, Error,
-    Features, InnerSolver, Method, OperatorModel, PerfectChannel, Policy, ProtocolParams, Trajectory,
+    Features, InnerSolver, Method, OperatorModel, PerfectChannel, Policy, ProtocolParams, Trajectory, Voting,
 };
 use eirl_rl::{Epsilon, QParams, ViParams};
 use numpy::ndarray::Array2;
@@ -165,6 +165,7 @@ impl PyDemonstrations {
                 d.set_item("intended", st.intended)?;
                 d.set_item("window", st.window)?;
                 d.set_item("decoded", st.decoded)?;
+                d.set_item("votes", st.votes)?;
                 d.set_item("wind_pushed", st.wind_pushed)?;
                 Ok(d)
             })
@@ -207,11 +208,13 @@ impl PyDemonstrations {
 /// the paper's protocol: per operator, `windy_trials` trials with wind `wind`, the rest with wind
 /// on with probability 0.5. `channel` is `"perfect"` or a row-stochastic confusion matrix
 /// (C × C; `class_map` gives each class's action, default the identity for C = 4), or an
-/// `eirl.DecoderChannel` (real EEG windows through the real decoder).
+/// `eirl.DecoderChannel` (real EEG windows through the real decoder). `votes` decides each
+/// command by plurality over that many windows (`eirl_irl::Voting`; default 1, or a
+/// `DecoderChannel`'s own `votes`).
 #[pyfunction]
 #[pyo3(signature = (
     world, operators = 5, trials = 10, channel = None, seed = 0, temperature = 0.05, risk_penalty = 0.5,
-    wind = 0.1, windy_trials = 6, class_map = None
+    wind = 0.1, windy_trials = 6, class_map = None, votes = None
 ))]
 #[expect(clippy::too_many_arguments, reason = "the Python signature of the issue's public API")]
 fn simulate_operators(
@@ -226,15 +229,22 @@ fn simulate_operators(
     wind: f64,
     windy_trials: usize,
     class_map: Option<Vec<u8>>,
+    votes: Option<usize>,
 ) -> PyResult<PyDemonstrations> {
+    if votes == Some(0) {
+        return Err(invalid(py, "votes 0 must be a positive count"));
+    }
     let world = world.world.clone();
     let model = OperatorModel::risk_averse(risk_penalty, temperature);
     let params = ProtocolParams { operators, trials, windy_trials, wind, seed, ..Default::default() };
+    // A DecoderChannel votes itself (it breaks ties by logits); the others are wrapped below.
+    let mut outer_votes = votes.unwrap_or(1);
     let confusion = match channel {
         None => None,
         Some(c) => {
-            if let Some(decoder) = crate::pipeline::decoder_channel(&c) {
-                Some(Box::new(decoder) as Box<dyn CommandChannel + Send>)
+            if let Some(decoder) = crate::pipeline::decoder_channel(&c, votes) {
+                outer_votes = 1;
+                Some(Box::new(decoder.map_err(irl_err)?) as Box<dyn CommandChannel + Send>)
             } else if let Ok(name) = c.extract::<String>() {
                 match name.as_str() {
                     "perfect" => None,
@@ -265,12 +275,10 @@ fn simulate_operators(
             }
         }
     };
-    let inner = py
-        .detach(|| match confusion {
-            None => eirl_irl::simulate_operators(&world, &model, &mut PerfectChannel, &params),
-            Some(mut ch) => eirl_irl::simulate_operators(&world, &model, ch.as_mut(), &params),
-        })
-        .map_err(irl_err)?;
+    let mut ch =
+        Voting::new(confusion.unwrap_or_else(|| Box::new(PerfectChannel)), outer_votes).map_err(irl_err)?;
+    let inner =
+        py.detach(|| eirl_irl::simulate_operators(&world, &model, &mut ch, &params)).map_err(irl_err)?;
     Ok(PyDemonstrations { inner })
 }
 

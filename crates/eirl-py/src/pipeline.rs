@@ -11,6 +11,10 @@
 //! independent and reproducible) and mixes it with the channel's own `seed`. A window's decoded
 //! class is computed by the decoder the first time it is picked and remembered for the rest of a
 //! run (the decoder is deterministic). Windows cross as float32 `n × N`, labels as int64 `n`.
+//!
+//! With `votes = k > 1` each command is decided by [`eirl_irl::Voting`]: `k` independent picks,
+//! the plurality decoded class executed, ties broken by the largest logit summed over the `k`
+//! windows (the step records the first window id, the winning class and `votes = k`).
 
 use std::sync::{Arc, Mutex};
 
@@ -20,7 +24,9 @@ use crate::gridworld::PyGridWorld;
 use crate::irl::PyDemonstrations;
 use eirl_graph::{Decoder, Workspace};
 use eirl_gridworld::Action;
-use eirl_irl::{Command, CommandChannel, DemoStep, Demonstrations, Error, Trajectory, TrajectoryMeta};
+use eirl_irl::{
+    Command, CommandChannel, DemoStep, Demonstrations, Error, Trajectory, TrajectoryMeta, Voting,
+};
 use numpy::{AllowTypeChange, PyArrayLike1, PyArrayLike2};
 use pyo3::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -41,6 +47,8 @@ struct Pool {
     by_action: [Vec<usize>; 4],
     /// Mixed into every pick.
     seed: u64,
+    /// Windows decoded per command (1 = the paper's one window per command).
+    votes: usize,
 }
 
 /// SplitMix64's finaliser: a well-mixed `u64` from any `u64`.
@@ -52,33 +60,38 @@ fn mix(mut z: u64) -> u64 {
 }
 
 /// The decoder channel used by one run: the shared pool plus the decoder's scratch buffers and
-/// the decoded class of every window picked so far.
+/// the decoded class and logits of every window picked so far.
 pub(crate) struct DecoderChannel {
     pool: Arc<Pool>,
     workspace: Workspace,
-    decoded: Vec<Option<u8>>,
+    decoded: Vec<Option<(u8, Vec<f32>)>>,
+    /// The pool window of the last `send`.
+    last: Option<usize>,
 }
 
 impl DecoderChannel {
     fn new(pool: Arc<Pool>) -> Self {
         let workspace = pool.decoder.workspace();
         let decoded = vec![None; pool.labels.len()];
-        Self { pool, workspace, decoded }
+        Self { pool, workspace, decoded, last: None }
     }
 
-    /// The decoded class of pool window `i` (computed once).
+    /// The decoded class of pool window `i` (computed once, with its logits).
     fn decode(&mut self, i: usize) -> Result<u8, Error> {
-        if let Some(c) = self.decoded[i] {
-            return Ok(c);
+        if let Some((c, _)) = &self.decoded[i] {
+            return Ok(*c);
         }
         let p = &self.pool;
         let samples = &p.windows[i * p.window..(i + 1) * p.window];
-        let class = p.decoder.predict_with(samples, &mut self.workspace).map_err(|e| Error::BadChannel {
+        let mut logits = vec![0.0f32; p.decoder.classes()];
+        p.decoder.logits_with(samples, &mut self.workspace, &mut logits).map_err(|e| Error::BadChannel {
             why: format!("the decoder failed on window {}: {e}", p.ids[i]),
         })?;
+        // The first largest logit, as `Decoder::predict`.
+        let class = logits.iter().enumerate().fold(0, |b, (j, &x)| if x > logits[b] { j } else { b });
         let class = u8::try_from(class)
             .map_err(|_| Error::BadChannel { why: format!("decoded class {class} does not fit a byte") })?;
-        self.decoded[i] = Some(class);
+        self.decoded[i] = Some((class, logits));
         Ok(class)
     }
 }
@@ -94,23 +107,29 @@ impl CommandChannel for DecoderChannel {
         let k = usize::try_from(mix(rng.random::<u64>() ^ self.pool.seed) % n.max(1)).unwrap_or(0);
         let i = candidates[k];
         let class = self.decode(i)?;
+        self.last = Some(i);
         let executed = self.pool.decoder.action(usize::from(class)).unwrap_or(usize::MAX);
         let executed = u8::try_from(executed).ok().filter(|&a| a < 4).ok_or_else(|| Error::BadChannel {
             why: format!("decoded class {class} maps to no action in 0..4"),
         })?;
-        Ok(Command { executed, window: Some(self.pool.ids[i]), decoded: Some(class) })
+        Ok(Command { executed, window: Some(self.pool.ids[i]), decoded: Some(class), votes: 1 })
     }
 
     fn name(&self) -> &str {
         "decoder"
     }
+
+    fn last_logits(&self) -> Option<&[f32]> {
+        self.last.and_then(|i| self.decoded[i].as_ref()).map(|(_, l)| &l[..])
+    }
 }
 
 /// A command channel through the real EEG decoder (`eirl.DecoderChannel`).
 ///
-/// `DecoderChannel(decoder, windows, labels, seed=0, ids=None)`: `windows` float32 `n × N` (N the
-/// decoder's window length), `labels` their true classes (int, `0..C`), `ids` the id recorded
-/// for each window (default `0..n`). Every action needs at least one window of a class mapped to
+/// `DecoderChannel(decoder, windows, labels, seed=0, ids=None, votes=1)`: `windows` float32
+/// `n × N` (N the decoder's window length), `labels` their true classes (int, `0..C`), `ids` the
+/// id recorded for each window (default `0..n`), `votes` the windows decoded per command
+/// (plurality class executed, ties to the largest summed logit). Every action needs at least one window of a class mapped to
 /// it. Pass it as `simulate_operators(..., channel=...)`, or drive it with `send`.
 #[pyclass(name = "DecoderChannel", module = "eirl", frozen)]
 pub(crate) struct PyDecoderChannel {
@@ -118,13 +137,14 @@ pub(crate) struct PyDecoderChannel {
     /// The state of `send` calls made from Python.
     rng: Mutex<ChaCha8Rng>,
     /// The channel state of `send` calls made from Python.
-    live: Mutex<Option<DecoderChannel>>,
+    live: Mutex<Option<Voting<DecoderChannel>>>,
 }
 
 impl PyDecoderChannel {
-    /// A fresh channel over the pool, for one simulation run.
-    pub(crate) fn channel(&self) -> DecoderChannel {
-        DecoderChannel::new(Arc::clone(&self.pool))
+    /// A fresh channel over the pool, for one simulation run, voting over `votes` windows per
+    /// command (default: the channel's own `votes`).
+    pub(crate) fn channel(&self, votes: Option<usize>) -> Result<Voting<DecoderChannel>, Error> {
+        Voting::new(DecoderChannel::new(Arc::clone(&self.pool)), votes.unwrap_or(self.pool.votes))
     }
 }
 
@@ -135,7 +155,7 @@ fn invalid(py: Python<'_>, msg: impl std::fmt::Display) -> PyErr {
 #[pymethods]
 impl PyDecoderChannel {
     #[new]
-    #[pyo3(signature = (decoder, windows, labels, seed = 0, ids = None))]
+    #[pyo3(signature = (decoder, windows, labels, seed = 0, ids = None, votes = 1))]
     fn new(
         py: Python<'_>,
         decoder: PyRef<'_, PyDecoder>,
@@ -143,7 +163,11 @@ impl PyDecoderChannel {
         labels: PyArrayLike1<'_, i64, AllowTypeChange>,
         seed: u64,
         ids: Option<PyArrayLike1<'_, i64, AllowTypeChange>>,
+        votes: usize,
     ) -> PyResult<Self> {
+        if votes == 0 || u32::try_from(votes).is_err() {
+            return Err(invalid(py, format!("votes {votes} must be a positive count")));
+        }
         let decoder = decoder.shared();
         let view = windows.as_array();
         let (n, width) = view.dim();
@@ -199,18 +223,23 @@ impl PyDecoderChannel {
         if let Some(a) = by_action.iter().position(Vec::is_empty) {
             return Err(invalid(py, format!("no window of a class mapped to action {a} in the pool")));
         }
-        let pool = Arc::new(Pool { decoder, windows: samples, window: width, labels, ids, by_action, seed });
+        let pool =
+            Arc::new(Pool { decoder, windows: samples, window: width, labels, ids, by_action, seed, votes });
         Ok(Self { pool, rng: Mutex::new(ChaCha8Rng::seed_from_u64(seed)), live: Mutex::new(None) })
     }
 
     /// Sends one intended action (0..4) through the channel, drawing from the channel's own
-    /// seeded stream: returns `(executed action, window id, decoded class)`.
+    /// seeded stream: returns `(executed action, window id, decoded class)` (with votes: the
+    /// first window's id and the winning class).
     fn send(&self, py: Python<'_>, intended: i64) -> PyResult<(u8, u64, u8)> {
         let intended = u8::try_from(intended)
             .map_err(|_| invalid(py, format!("intended action {intended} is not in 0..4")))?;
         let mut rng = self.rng.lock().map_err(|_| invalid(py, "the channel's state is poisoned"))?;
         let mut live = self.live.lock().map_err(|_| invalid(py, "the channel's state is poisoned"))?;
-        let channel = live.get_or_insert_with(|| self.channel());
+        if live.is_none() {
+            *live = Some(self.channel(None).map_err(|e| invalid(py, e))?);
+        }
+        let channel = live.as_mut().ok_or_else(|| invalid(py, "the channel's state is missing"))?;
         let cmd = channel.send(intended, &mut rng).map_err(|e| invalid(py, e))?;
         Ok((cmd.executed, cmd.window.unwrap_or_default(), cmd.decoded.unwrap_or_default()))
     }
@@ -218,6 +247,12 @@ impl PyDecoderChannel {
     /// Number of windows in the pool.
     fn __len__(&self) -> usize {
         self.pool.labels.len()
+    }
+
+    /// Windows decoded per command.
+    #[getter]
+    fn votes(&self) -> usize {
+        self.pool.votes
     }
 
     /// The seed mixed into every pick.
@@ -233,13 +268,18 @@ impl PyDecoderChannel {
     }
 
     fn __repr__(&self) -> String {
-        format!("DecoderChannel(windows={}, seed={})", self.pool.labels.len(), self.pool.seed)
+        let p = &self.pool;
+        format!("DecoderChannel(windows={}, seed={}, votes={})", p.labels.len(), p.seed, p.votes)
     }
 }
 
-/// The decoder channel `obj` stands for, when it is a `DecoderChannel` (a fresh one per run).
-pub(crate) fn decoder_channel(obj: &Bound<'_, PyAny>) -> Option<DecoderChannel> {
-    obj.cast::<PyDecoderChannel>().ok().map(|c| c.get().channel())
+/// The decoder channel `obj` stands for, when it is a `DecoderChannel` (a fresh one per run,
+/// voting over `votes` windows, default the channel's own).
+pub(crate) fn decoder_channel(
+    obj: &Bound<'_, PyAny>,
+    votes: Option<usize>,
+) -> Option<Result<Voting<DecoderChannel>, Error>> {
+    obj.cast::<PyDecoderChannel>().ok().map(|c| c.get().channel(votes))
 }
 
 /// Seeded rollouts of a deterministic policy as a demonstration set (for MCAP export): rollout
