@@ -3,11 +3,17 @@
 Within one fold the dense pre-training is shared by every pruning rate (each rate starts from a copy
 of the fold's dense model). Accuracy is always the final-epoch test accuracy of the fold (no epoch
 is selected on the test fold).
+
+Learning-rate schedules (``TrainParams.admm_lr_schedule`` and ``retrain_lr_schedule``): ``constant``
+(Adam at ``lr`` throughout) or ``cosine`` (per step, lr·½(1 + cos(π·t/T)) over the phase's T steps,
+decaying from ``lr`` to ~0 at its last step, so the final epoch's weights are a settled point rather
+than one noisy Adam step at full lr). Dense pre-training is always constant.
 """
 
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -19,6 +25,9 @@ from tqdm import tqdm
 from .admm import Admm, hard_prune, masked_step, nonzero_counts
 from .folds import folds
 from .model import SSGCNet
+
+#: The learning-rate schedules of the ADMM and masked-retraining phases.
+LR_SCHEDULES = ("constant", "cosine")
 
 #: The pruning rates of method.md §4.
 RATES = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99)
@@ -39,6 +48,8 @@ class TrainParams:
     domain: str = "time"
     scaling: str = "raw"
     seed: int = 0
+    admm_lr_schedule: str = "constant"
+    retrain_lr_schedule: str = "cosine"
     progress: bool = True
 
     def check(self) -> None:
@@ -47,6 +58,9 @@ class TrainParams:
             raise ValueError("epoch counts must be >= 0")
         if self.lr <= 0 or self.batch < 1:
             raise ValueError(f"lr {self.lr} must be > 0 and batch {self.batch} >= 1")
+        for name in ("admm_lr_schedule", "retrain_lr_schedule"):
+            if getattr(self, name) not in LR_SCHEDULES:
+                raise ValueError(f"{name} {getattr(self, name)!r} is not one of {LR_SCHEDULES}")
 
     def settings(self) -> dict[str, Any]:
         """The settings as a JSON-able dict."""
@@ -65,10 +79,18 @@ def _epochs(
     desc: str,
     admm: Admm | None = None,
     masks: dict[str, torch.Tensor] | None = None,
+    schedule: str = "constant",
 ) -> list[float]:
-    """Runs ``epochs`` epochs of Adam (with the ADMM penalty or the masks); mean loss per epoch."""
+    """Runs ``epochs`` epochs of Adam (with the ADMM penalty or the masks); mean loss per epoch.
+
+    ``schedule`` is one of :data:`LR_SCHEDULES` (see the module doc).
+    """
+    if schedule not in LR_SCHEDULES:
+        raise ValueError(f"lr schedule {schedule!r} is not one of {LR_SCHEDULES}")
     opt = torch.optim.Adam(model.parameters(), lr=p.lr)
     step = masked_step(model, masks, opt) if masks is not None else opt.step
+    total_steps = max(1, epochs * math.ceil(len(x) / p.batch))
+    t = 0
     losses = []
     bar = tqdm(range(epochs), desc=desc, disable=not p.progress, leave=False, mininterval=2.0)
     for _ in bar:
@@ -79,6 +101,11 @@ def _epochs(
             idx = order[b : b + p.batch]
             if len(idx) < 2:  # BatchNorm needs two samples
                 continue
+            if schedule == "cosine":
+                for group in opt.param_groups:
+                    frac = min(t, total_steps) / total_steps
+                    group["lr"] = p.lr * 0.5 * (1.0 + math.cos(math.pi * frac))
+            t += 1
             opt.zero_grad()
             loss = F.cross_entropy(model(x[idx]), y[idx])
             total += loss.item() * len(idx)
@@ -120,9 +147,13 @@ def prune(
     model = copy.deepcopy(dense)
     gen = torch.Generator().manual_seed(seed)
     admm = Admm(model, rate, p.rho, p.rho_growth)
-    la = _epochs(model, x, y, p.epochs_admm, p, gen, f"admm p={rate}", admm=admm)
+    la = _epochs(
+        model, x, y, p.epochs_admm, p, gen, f"admm p={rate}", admm=admm, schedule=p.admm_lr_schedule
+    )
     masks = hard_prune(model, rate)
-    lr = _epochs(model, x, y, p.epochs_retrain, p, gen, f"retrain p={rate}", masks=masks)
+    lr = _epochs(
+        model, x, y, p.epochs_retrain, p, gen, f"retrain p={rate}", masks=masks, schedule=p.retrain_lr_schedule
+    )
     return model, {"admm": la, "retrain": lr}
 
 
