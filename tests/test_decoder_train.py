@@ -213,3 +213,49 @@ def test_train_decoder_command_smoke(tmp_path: Path) -> None:
     dec = eirl.Decoder.load(out / "decoder.safetensors")
     assert dec.pruning_rate == pytest.approx(0.9) and dec.confusion is not None
     assert metrics["export"]["bytes_pruned"] < metrics["export"]["bytes_dense"]
+
+
+def test_cosine_retrain_schedule_decays_to_zero_and_bad_schedule_is_rejected() -> None:
+    from eirl.train import sweep
+
+    x = torch.randn(40, 256) * 50
+    y = torch.arange(40) % 2
+    p = TrainParams(epochs_dense=0, epochs_admm=0, epochs_retrain=2, batch=8, progress=False)
+    seen: list[float] = []
+    real_adam = torch.optim.Adam
+
+    class Spy(real_adam):  # type: ignore[misc, valid-type]
+        def step(self, closure=None):  # type: ignore[no-untyped-def]
+            seen.append(self.param_groups[0]["lr"])
+            return super().step(closure)
+
+    torch.optim.Adam = Spy  # type: ignore[misc]
+    try:
+        model, _ = train_dense(x, y, 2, p, 0)
+        sweep.prune(model, x, y, 0.5, p, 1)
+    finally:
+        torch.optim.Adam = real_adam  # type: ignore[misc]
+    assert len(seen) == 10 and seen[0] == pytest.approx(p.lr)
+    assert all(a > b for a, b in zip(seen, seen[1:])) and seen[-1] < 0.03 * p.lr
+    with pytest.raises(ValueError, match="retrain_lr_schedule 'linear'"):
+        TrainParams(retrain_lr_schedule="linear").check()
+
+
+@pytest.mark.skipif(not BONN.is_dir(), reason="Bonn data absent (set EIRL_BONN_DIR)")
+def test_train_decoder_holdout_export_excludes_the_segment_fold(tmp_path: Path) -> None:
+    from eirl.train.cli import main
+
+    out = tmp_path / "run"
+    args = ["train-decoder", "--data", str(BONN), "--task", "A-E", "--recordings-per-set", "5",
+            "--protocols", "segment", "--fold-limit", "1", "--rates", "0.5", "--epochs-dense", "1",
+            "--epochs-admm", "1", "--epochs-retrain", "1", "--export-rate", "0.5",
+            "--export-holdout-fold", "0", "--no-progress", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    held = eirl.Decoder.load(out / "decoder.safetensors").metrics["holdout"]
+    data = load_task(BONN, "A-E", 5)
+    fold = folds(data.labels, data.recordings, "segment", 5, 0)
+    assert held["recordings"] == sorted(set(data.recordings[fold == 0].tolist()))
+    assert (held["fold"], held["folds"], held["seed"], held["protocol"]) == (0, 5, 0, "segment")
+    assert held["windows"] == int((fold == 0).sum()) == sum(map(sum, held["confusion"]))
+    with pytest.raises(ValueError, match="holdout fold 5"):
+        main([*args[:-2], "--export-holdout-fold", "5", "--out", str(out)])

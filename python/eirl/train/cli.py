@@ -6,6 +6,12 @@ Writes into ``--out``: ``metrics.json`` (every table, the settings and the comma
 none``, ``decoder.safetensors`` (trained on all windows of the task at that rate) and
 ``dense.safetensors`` (its dense pre-trained model, for the size comparison) and
 ``final_state.pt`` (both torch state dicts).
+
+``--export-holdout-fold K`` trains the exported model on every recording except fold K of the
+segment protocol (``folds(labels, recordings, "segment", --folds, --seed)``, the split the demo's EEG
+pool uses with K = 0, 5 folds, seed 0); the model's metrics then carry ``holdout`` = {protocol, fold,
+folds, seed, recordings (the held-out global recording ids), windows, accuracy, confusion} so the
+held-out pool can be rebuilt and checked.
 """
 
 from __future__ import annotations
@@ -63,6 +69,19 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--export-rate", default="0.6", help="rate of the exported model, or 'none'")
+    p.add_argument(
+        "--export-holdout-fold",
+        type=int,
+        default=None,
+        help="train the exported model on all recordings except this fold of the segment protocol",
+    )
+    p.add_argument("--admm-lr-schedule", default="constant", choices=["constant", "cosine"])
+    p.add_argument(
+        "--retrain-lr-schedule",
+        default="cosine",
+        choices=["constant", "cosine"],
+        help="lr schedule of masked retraining (default cosine: lr to ~0 over its epochs)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=train_decoder)
@@ -127,11 +146,13 @@ def _figure(results: dict[str, Any], task: str, path: Path) -> None:
 
 def train_decoder(args: argparse.Namespace) -> int:
     """Runs the command; returns the exit status."""
+    import numpy as np
     import torch
 
     from .bonn import load_task
     from .export import export
-    from .sweep import TrainParams, cross_validate, prune, train_dense
+    from .folds import folds
+    from .sweep import TrainParams, cross_validate, evaluate, prune, train_dense
 
     torch.set_num_threads(args.threads)
     out = Path(args.out)
@@ -147,10 +168,15 @@ def train_decoder(args: argparse.Namespace) -> int:
         domain=args.domain,
         scaling=args.scaling,
         seed=args.seed,
+        admm_lr_schedule=args.admm_lr_schedule,
+        retrain_lr_schedule=args.retrain_lr_schedule,
         progress=not args.no_progress,
     )
     params.check()
     export_rate = None if args.export_rate == "none" else float(args.export_rate)
+    holdout = args.export_holdout_fold
+    if holdout is not None and not 0 <= holdout < args.folds:
+        raise ValueError(f"export holdout fold {holdout} is outside 0..{args.folds - 1}")
     data = load_task(args.data, args.task, args.recordings_per_set)
     out.mkdir(parents=True, exist_ok=True)
     started = time.time()
@@ -176,15 +202,40 @@ def train_decoder(args: argparse.Namespace) -> int:
     if export_rate is not None:
         classes = len(data.class_names)
         x, y = torch.from_numpy(data.windows), torch.from_numpy(data.labels)
+        held_info: dict[str, Any] | None = None
+        if holdout is not None:
+            fold = folds(data.labels, data.recordings, "segment", args.folds, args.seed)
+            train_idx, held_idx = np.flatnonzero(fold != holdout), np.flatnonzero(fold == holdout)
+            xe, ye = x[held_idx], y[held_idx]
+            x, y = x[train_idx], y[train_idx]
         dense, ld = train_dense(x, y, classes, params, params.seed * 1000 + 999)
         model, lp = prune(dense, x, y, export_rate, params, params.seed * 1000 + 998)
+        if holdout is not None:
+            acc, conf = evaluate(model, xe, ye, classes)
+            held_info = {
+                "protocol": "segment",
+                "fold": holdout,
+                "folds": args.folds,
+                "seed": args.seed,
+                "recordings": sorted(int(r) for r in np.unique(data.recordings[held_idx])),
+                "windows": int(len(held_idx)),
+                "accuracy": acc,
+                "confusion": conf.tolist(),
+            }
         key = f"{export_rate:g}"
         model_metrics: dict[str, Any] = {
             "cv": {p: {k: v for k, v in r["table"].get(key, {}).items()} for p, r in results.items()},
-            "trained_on": "all windows of the task",
+            "trained_on": (
+                "all windows of the task"
+                if holdout is None
+                else f"all recordings except fold {holdout} of the segment protocol "
+                f"({args.folds} folds, seed {args.seed})"
+            ),
             "settings": params.settings(),
             "final_losses": {"dense": ld, **lp},
         }
+        if held_info is not None:
+            model_metrics["holdout"] = held_info
         cm = None
         for protocol in ("segment", "window"):
             if protocol in results and key in results[protocol]["table"]:
@@ -201,6 +252,7 @@ def train_decoder(args: argparse.Namespace) -> int:
             "final_losses": model_metrics["final_losses"],
             "bytes_dense": (out / "dense.safetensors").stat().st_size,
             "bytes_pruned": (out / "decoder.safetensors").stat().st_size,
+            "holdout": held_info,
         }
     metrics["seconds"] = time.time() - started
     _atomic_write(out / "metrics.json", json.dumps(metrics, indent=1) + "\n")
