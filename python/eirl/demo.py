@@ -3,7 +3,13 @@
 1. Command channel: with ``--bonn DIR`` (or ``EIRL_BONN_DIR``) the decoder channel — real EEG
    windows (fold 0 of the segment protocol, the decoder's task) through the shipped decoder; otherwise the confusion channel
    built from the shipped decoder's measured confusion matrix (and the perfect channel when no
-   decoder model is found). The output says which.
+   decoder model is found). The output says which. Each command is decided by a plurality vote
+   over ``--votes`` (default 5) independently decoded windows of the intended class (ties: the
+   largest summed logit with the real decoder, else the earliest-decoded class). Why 5: with one
+   window the shipped decoder's cross-validation confusion matrix executes the intended action
+   51.9 % of the time (per action 58.6, 90.3, 22.6, 36.3 %); with 5 windows the exact plurality
+   accuracy is 57.7 % (67.7, 99.3, 20.7, 43.0 %; 3 windows: 55.5 %, 7: 59.0 %). Class C is
+   decoded as A more often than as C, so voting hurts that one action. ``--votes 1`` is the paper.
 2. Simulated operators (5 operators x 10 trials, the paper's protocol: 6 trials with wind, then
    4 with wind on with probability 0.5), or a demonstration set given with ``--demos FILE``.
 3. Qualification (reached the goal, no wind push, shortest length).
@@ -52,6 +58,7 @@ DEFAULTS: dict[str, Any] = {
     "pool_protocol": "segment",
     "min_qualified": 3,
     "headline_lambda": 0.5,
+    "votes": 5,
 }
 #: Display names of the methods, in table order.
 LABELS: dict[str, str] = {
@@ -84,6 +91,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--decoder", type=Path, help="decoder model (default: the shipped one, see MODEL_GLOB)")
     p.add_argument("--channel", choices=("auto", "decoder", "confusion", "perfect"), default="auto",
                    help="command channel (auto: decoder with Bonn data, else confusion)")  # fmt: skip
+    p.add_argument("--votes", type=int, default=DEFAULTS["votes"],
+                   help="decoded windows per command, the plurality class executed (default 5; 1 = the paper)")  # fmt: skip
     p.add_argument("--episodes", type=int, default=stages.Q_DEFAULTS["episodes"], help="Q-learning episodes")
     p.add_argument("--rollouts", type=int, default=DEFAULTS["rollouts"], help="Monte-Carlo rollouts per wind")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
@@ -141,8 +150,42 @@ def row_stochastic(counts: np.ndarray) -> np.ndarray:
     return np.where(sums > 0, m / np.maximum(sums, 1e-300), eye)
 
 
+def plurality_accuracy(rows: np.ndarray, votes: int) -> list[float]:
+    """Exact per-action accuracy of a ``votes``-window plurality command: ``rows[a]`` is the
+    decoded-class distribution of one window of intended action ``a`` (classes = actions), ties
+    broken by the earliest-decoded tied class (each tied class equally likely, by symmetry).
+    Enumerates the multisets of ``votes`` classes (multinomial probabilities)."""
+    from itertools import combinations_with_replacement
+    from math import factorial
+
+    c = rows.shape[1]
+    out = []
+    for a in range(rows.shape[0]):
+        total = 0.0
+        for combo in combinations_with_replacement(range(c), votes):
+            n = np.bincount(combo, minlength=c)
+            ways = factorial(votes) / np.prod([factorial(int(k)) for k in n])
+            p = ways * float(np.prod(rows[a] ** n))
+            tied = np.flatnonzero(n == n.max())
+            total += p * float(a in tied) / len(tied)
+        out.append(total)
+    return out
+
+
+def action_rows(matrix: np.ndarray, class_to_action: list[int]) -> np.ndarray:
+    """Per intended action: the distribution of the executed action of one window, from a
+    class confusion matrix (row: the first class mapped to the action, as the confusion channel)."""
+    m = np.asarray(matrix, dtype=np.float64)
+    rows = np.zeros((4, 4))
+    for a in range(4):
+        row = m[class_to_action.index(a)]
+        for j, p in enumerate(row):
+            rows[a, class_to_action[j]] += p / max(row.sum(), 1e-300)
+    return rows
+
+
 def build_channel(
-    kind: str, bonn: Path | None, decoder_path: Path | None, seed: int, log: Progress
+    kind: str, bonn: Path | None, decoder_path: Path | None, seed: int, log: Progress, votes: int = 1
 ) -> tuple[Any, dict[str, Any]]:
     """The channel for ``simulate_operators`` and a JSON-ready description of it."""
     decoder = eirl.Decoder.load(decoder_path) if decoder_path is not None else None
@@ -163,6 +206,7 @@ def build_channel(
     if kind in ("decoder", "confusion") and decoder is None:
         raise FileNotFoundError(f"the {kind} channel needs a decoder model: none found ({MODEL_GLOB}); give --decoder")
     info["kind"] = kind
+    info["votes"] = votes
     if kind == "perfect":
         info["note"] = "perfect channel: every intended action is executed (no decoder model found)"
         return "perfect", info
@@ -179,6 +223,7 @@ def build_channel(
             note="no EEG data given: the confusion channel samples each executed action from the shipped "
             "decoder's measured cross-validation confusion matrix",
         )
+        expected_accuracy(info, action_rows(matrix, decoder.class_to_action), votes)
         return matrix, info
     if bonn is None:
         raise FileNotFoundError("the decoder channel needs the Bonn EEG folder: give --bonn DIR or set EIRL_BONN_DIR")
@@ -195,7 +240,7 @@ def build_channel(
     fold = folds(data.labels, data.recordings, DEFAULTS["pool_protocol"], 5, 0)
     held = np.flatnonzero(fold == DEFAULTS["pool_fold"])
     windows, labels = data.windows[held], data.labels[held]
-    channel = eirl.DecoderChannel(decoder, windows, labels, seed=seed, ids=held)
+    channel = eirl.DecoderChannel(decoder, windows, labels, seed=seed, ids=held, votes=votes)
     predicted = decoder.predict_batch(windows)
     c = decoder.classes
     confusion = np.zeros((c, c), dtype=np.int64)
@@ -218,7 +263,30 @@ def build_channel(
         pool_confusion=confusion.tolist(),
         note=note,
     )
+    # A window of action a is drawn uniformly among the pool windows of classes mapped to a.
+    cta = decoder.class_to_action
+    pooled = np.zeros((4, 4))
+    for t in range(c):
+        for j in range(c):
+            pooled[cta[t], cta[j]] += confusion[t, j]
+    pooled /= np.maximum(pooled.sum(axis=1, keepdims=True), 1)
+    expected_accuracy(info, pooled, votes, tie_note="ties go to the largest summed logit; computed with earliest-decoded ties")
     return channel, info
+
+
+def expected_accuracy(info: dict[str, Any], rows: np.ndarray, votes: int, tie_note: str | None = None) -> None:
+    """Records the exact per-command accuracy (executed == intended) with one window and with
+    ``votes`` windows per command, per action and averaged over the four actions."""
+    one, k = plurality_accuracy(rows, 1), plurality_accuracy(rows, votes)
+    info["expected_accuracy"] = {
+        "votes": votes,
+        "per_action": k,
+        "mean": float(np.mean(k)),
+        "one_window_per_action": one,
+        "one_window_mean": float(np.mean(one)),
+    }
+    if tie_note:
+        info["expected_accuracy"]["note"] = tie_note
 
 
 # ---- the pipeline ----------------------------------------------------------------------------
@@ -294,7 +362,12 @@ def channel_stats(demos: eirl.Demonstrations) -> dict[str, Any]:
             if st["intended"] is not None:
                 total += 1
                 differ += st["intended"] != st["a"]
-    return {"steps": total, "misdecoded": differ, "rate": differ / total if total else None}
+    return {
+        "steps": total,
+        "misdecoded": differ,
+        "rate": differ / total if total else None,
+        "accuracy": 1.0 - differ / total if total else None,
+    }
 
 
 def reduction(base: float, value: float) -> float | None:
@@ -308,11 +381,15 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
         raise ValueError(f"--wind {args.wind} is not a probability in [0, 1]")
     if args.episodes <= 0 or args.rollouts < 0:
         raise ValueError(f"--episodes must be positive and --rollouts >= 0 (got {args.episodes}, {args.rollouts})")
+    if args.votes < 1:
+        raise ValueError(f"--votes {args.votes} must be at least 1")
     grid = stages.load_map(DEFAULTS["map"])
     world = eirl.GridWorld(grid)
     seed = args.seed
     bonn = args.bonn if args.bonn is not None else (Path(os.environ["EIRL_BONN_DIR"]) if os.environ.get("EIRL_BONN_DIR") else None)
-    settings: dict[str, Any] = dict(DEFAULTS, wind=args.wind, seed=seed, episodes=args.episodes, rollouts=args.rollouts)
+    settings: dict[str, Any] = dict(
+        DEFAULTS, wind=args.wind, seed=seed, episodes=args.episodes, rollouts=args.rollouts, votes=args.votes
+    )
     settings["q_learning"] = stages.q_settings(args.episodes, seed)
     results: dict[str, Any] = {"eirl_version": eirl.__version__, "settings": settings}
     results["map"] = {"name": DEFAULTS["map"], "rows": grid.to_rows(), "risk_levels": grid.risk_levels().tolist()}
@@ -327,7 +404,7 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
         source = str(args.demos)
     else:
         kind = args.channel
-        channel, info = build_channel(kind, bonn, decoder_path, seed, log)
+        channel, info = build_channel(kind, bonn, decoder_path, seed, log, args.votes)
         results["channel"] = info
         log(f"channel: {info['kind']}")
         log(f"simulating {DEFAULTS['operators']} operators x {DEFAULTS['trials']} trials (wind {args.wind})")
@@ -342,6 +419,7 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
             wind=args.wind,
             windy_trials=DEFAULTS["windy_trials"],
             class_map=info.get("decoder", {}).get("class_to_action") if info["kind"] == "confusion" else None,
+            votes=args.votes,
         )
         results["channel"]["executed"] = channel_stats(demos)
         source = "simulated operators"

@@ -130,6 +130,8 @@ class Channel:
     windows: np.ndarray | None = None
     labels: np.ndarray | None = None
     seed: int = 0
+    #: EEG windows decoded per command (plurality class executed; see ``eirl.DecoderChannel``).
+    votes: int = 1
     _send: Callable[[int], tuple[int, int, int]] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -137,8 +139,10 @@ class Channel:
             return
         make = getattr(eirl, "DecoderChannel", None)
         if make is not None:  # the Rust channel of the pipeline
-            self._send = make(self.decoder, self.windows, self.labels, seed=self.seed).send
+            self._send = make(self.decoder, self.windows, self.labels, seed=self.seed, votes=self.votes).send
             return
+        if self.votes != 1:
+            raise RecordError(f"--votes {self.votes} needs the Rust DecoderChannel (eirl._eirl)")
         decoder, windows, labels = self.decoder, self.windows, self.labels
         by_action: dict[int, np.ndarray] = {
             a: np.flatnonzero(np.isin(labels, [c for c in range(decoder.classes) if decoder.action(c) == a]))
@@ -238,6 +242,8 @@ class Session:
         step: dict[str, Any] = {"s": s, "a": executed, "s_next": s_next, "wind_pushed": push is not None}
         if window is not None:
             step.update(intended=intended, window=window, decoded=decoded)
+            if self.channel.votes > 1:
+                step["votes"] = self.channel.votes
         self.steps.append(step)
         self.path.append(s_next)
         self.state = s_next
@@ -291,7 +297,8 @@ _STEP_SCHEMA = (
     '"t":{"type":"integer","minimum":0},"s":{"type":"integer","minimum":0},'
     '"a":{"type":"integer","minimum":0,"maximum":3},"s_next":{"type":"integer","minimum":0},'
     '"intended":{"type":"integer","minimum":0,"maximum":3},"window":{"type":"integer","minimum":0},'
-    '"decoded":{"type":"integer","minimum":0},"wind_pushed":{"type":"boolean"}},'
+    '"decoded":{"type":"integer","minimum":0},"votes":{"type":"integer","minimum":1},'
+    '"wind_pushed":{"type":"boolean"}},'
     '"required":["episode","t","s","a","s_next","wind_pushed"]}'
 )
 
@@ -364,6 +371,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--out", type=Path, default=Path("demos.mcap"), help="MCAP file to write (default demos.mcap)")
     p.add_argument("--decoder", type=Path, help="route every key through this decoder model (needs --bonn)")
     p.add_argument("--bonn", type=Path, help="Bonn EEG folder for --decoder (default: $EIRL_BONN_DIR)")
+    p.add_argument("--votes", type=int, default=1,
+                   help="with --decoder: EEG windows decoded per key, the plurality class executed (default 1)")  # fmt: skip
     p.add_argument("--operator", default="human", help="operator name stored with each trial (default human)")
     p.add_argument("--trials", type=int, help="stop after this many finished trials (default: until q)")
     p.set_defaults(func=run)
@@ -379,7 +388,11 @@ def _load_map(spec: str) -> eirl.GridMap:
 
 
 def _channel(args: argparse.Namespace) -> Channel:
+    if args.votes < 1:
+        raise RecordError(f"--votes {args.votes} must be at least 1")
     if args.decoder is None:
+        if args.votes != 1:
+            raise RecordError("--votes is only used with --decoder")
         if args.bonn is not None:
             raise RecordError("--bonn is only used with --decoder")
         return Channel()
@@ -388,7 +401,7 @@ def _channel(args: argparse.Namespace) -> Channel:
         raise RecordError("--decoder needs the Bonn EEG windows: give --bonn DIR or set EIRL_BONN_DIR")
     decoder = eirl.Decoder.load(args.decoder)
     windows, labels = _bonn_windows(decoder, bonn)
-    return Channel(decoder, windows, labels, seed=args.seed)
+    return Channel(decoder, windows, labels, seed=args.seed, votes=args.votes)
 
 
 def run(args: argparse.Namespace, stdin: TextIO | None = None, stdout: TextIO | None = None) -> int:

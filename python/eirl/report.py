@@ -276,10 +276,22 @@ def blocks(results: dict[str, Any], grid: eirl.GridMap, figures: dict[str, str])
                     [[f"{i}: {n}", *[f"{p:.2f}" for p in row]] for i, (n, row) in enumerate(zip(names, ch["matrix"]))]))  # fmt: skip
     if "pool_accuracy" in ch:
         out.append(("p", f"The decoder classified {100 * ch['pool_accuracy']:.1f} % of the {ch['windows']} pool windows correctly."))
+    if "votes" in ch:
+        votes = ch["votes"]
+        text = (f"Each command is decided by a plurality vote over {votes} decoded window(s) "
+                "(evidence accumulation, as P300 spellers average repetitions; 1 = the paper's one window per command).")  # fmt: skip
+        ea = ch.get("expected_accuracy")
+        if ea:
+            text += (f" From the {ch['kind']} channel's matrix the exact per-command accuracy (executed = intended, "
+                     f"mean over the four actions) is {100 * ea['one_window_mean']:.1f} % with one window and "
+                     f"{100 * ea['mean']:.1f} % with {votes} (per action: "
+                     + ", ".join(f"{100 * x:.1f} %" for x in ea["per_action"]) + ").")  # fmt: skip
+        out.append(("p", text))
     if ch.get("executed", {}).get("rate") is not None:
         e = ch["executed"]
         out.append(("p", f"During the trials {e['misdecoded']} of {e['steps']} commands "
-                         f"({100 * e['rate']:.1f} %) executed an action other than the intended one."))  # fmt: skip
+                         f"({100 * e['rate']:.1f} %) executed an action other than the intended one "
+                         f"(measured per-command accuracy {100 * (1 - e['rate']):.1f} %)."))  # fmt: skip
     out += [("h2", "Claims, checked on this run"), ("ul", claims(results))]
     out += [("h2", "Table 2 — risk levels of the map"), *table2(results)]
     out += [
@@ -434,7 +446,12 @@ def summary_lines(results: dict[str, Any]) -> list[str]:
     """A short plain-text Table 3 for the terminal."""
     ms = results["methods"]
     head = f"{'method':<22}{'steps':>6}{'R':>6}{'R/cell':>8}{'vs Q':>9}" + "".join(f"{'succ@' + w:>10}" for w in TABLE_WINDS)
-    lines = [f"channel: {results['channel']['kind']} — {results['channel']['note']}", head, "-" * len(head)]
+    ch = results["channel"]
+    lines = [f"channel: {ch['kind']} — {ch['note']}"]
+    if "votes" in ch:
+        acc = ch.get("executed", {}).get("accuracy")
+        lines.append(f"votes per command: {ch['votes']}" + (f", measured per-command accuracy {100 * acc:.1f} %" if acc is not None else ""))
+    lines += [head, "-" * len(head)]
     for m in ms.values():
         g = m["greedy"]
         row = f"{m['label']:<22}{g['steps']:>6}{g['risk']:>6g}{g['risk_per_cell']:>8.3f}"

@@ -1,0 +1,115 @@
+"""Majority-vote commands (issue 5): ``votes`` on ``simulate_operators`` and
+``DecoderChannel``, the demo's ``--votes`` and its recorded accuracy, against the exact plurality
+probability."""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+from itertools import product
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import eirl
+from eirl import demo
+from eirl.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+FIXTURE_MODEL = ROOT / "tests" / "fixtures" / "decoder" / "pruned.safetensors"
+M = np.array(
+    [[0.55, 0.25, 0.15, 0.05], [0.20, 0.50, 0.20, 0.10], [0.10, 0.30, 0.45, 0.15], [0.30, 0.05, 0.05, 0.60]]
+)
+
+
+def brute_plurality(row: np.ndarray, target: int, votes: int) -> float:
+    """Every sequence of ``votes`` classes; the earliest-drawn of the tied classes wins."""
+    total = 0.0
+    for seq in product(range(len(row)), repeat=votes):
+        counts = np.bincount(seq, minlength=len(row))
+        winner = next(s for s in seq if counts[s] == counts.max())
+        total += float(np.prod(row[list(seq)])) * (winner == target)
+    return total
+
+
+def test_demo_plurality_accuracy_matches_brute_force() -> None:
+    for votes in (1, 2, 3, 4, 5):
+        got = demo.plurality_accuracy(M, votes)
+        want = [brute_plurality(M[a], a, votes) for a in range(4)]
+        assert np.allclose(got, want, atol=1e-12)
+
+
+def test_votes_one_is_the_default_and_votes_are_recorded() -> None:
+    world = eirl.GridWorld(eirl.GridMap.builtin("8x8"))
+    plain = eirl.simulate_operators(world, operators=2, trials=3, channel=M, seed=4)
+    one = eirl.simulate_operators(world, operators=2, trials=3, channel=M, seed=4, votes=1)
+    assert [plain.steps(t) for t in range(len(plain))] == [one.steps(t) for t in range(len(one))]
+    assert all(st["votes"] is None for t in range(len(one)) for st in one.steps(t))
+    five = eirl.simulate_operators(world, operators=2, trials=3, channel=M, seed=4, votes=5)
+    steps = [st for t in range(len(five)) for st in five.steps(t)]
+    assert steps and all(st["votes"] == 5 for st in steps)
+    again = eirl.simulate_operators(world, operators=2, trials=3, channel=M, seed=4, votes=5)
+    assert [again.steps(t) for t in range(len(again))] == [five.steps(t) for t in range(len(five))]
+    with pytest.raises(eirl.EirlError, match="votes 0"):
+        eirl.simulate_operators(world, channel=M, votes=0)
+    # Written and read back through MCAP with the optional field.
+    back = pickle.loads(pickle.dumps(five))  # pickling goes through the MCAP bytes
+    assert [st["votes"] for st in back.steps(0)] == [5] * len(back.steps(0))
+
+
+def test_measured_accuracy_matches_the_exact_probability() -> None:
+    world = eirl.GridWorld(eirl.GridMap.builtin("8x8"))
+    demos = eirl.simulate_operators(world, operators=5, trials=40, channel=M, seed=9, votes=3)
+    hits = np.zeros(4)
+    seen = np.zeros(4)
+    for t in range(len(demos)):
+        for st in demos.steps(t):
+            seen[st["intended"]] += 1
+            hits[st["intended"]] += st["a"] == st["intended"]
+    exact = demo.plurality_accuracy(M, 3)
+    for a in range(4):
+        if seen[a] >= 200:
+            se = np.sqrt(exact[a] * (1 - exact[a]) / seen[a])
+            assert abs(hits[a] / seen[a] - exact[a]) < 5 * se, (a, hits[a] / seen[a], exact[a])
+
+
+def test_decoder_channel_votes() -> None:
+    decoder = eirl.Decoder.load(FIXTURE_MODEL)
+    rng = np.random.default_rng(7)
+    windows = (rng.normal(size=(48, decoder.window)) * 50).astype(np.float32)
+    labels = np.arange(48) % decoder.classes
+    channel = eirl.DecoderChannel(decoder, windows, labels, seed=1, votes=5)
+    assert channel.votes == 5 and "votes=5" in repr(channel)
+    world = eirl.GridWorld(eirl.GridMap.builtin("8x8"))
+    demos = eirl.simulate_operators(world, operators=2, trials=2, channel=channel, seed=3)
+    steps = [st for t in range(len(demos)) for st in demos.steps(t)]
+    assert all(st["votes"] == 5 and st["a"] == decoder.action(st["decoded"]) for st in steps)
+    one = eirl.DecoderChannel(decoder, windows, labels, seed=1)
+    base = eirl.simulate_operators(world, operators=2, trials=2, channel=one, seed=3)
+    same = eirl.simulate_operators(world, operators=2, trials=2, channel=channel, seed=3, votes=1)
+    assert [base.steps(t) for t in range(len(base))] == [same.steps(t) for t in range(len(same))]
+    executed, window, decoded = channel.send(2)
+    assert executed == decoder.action(decoded) and 0 <= window < 48
+    with pytest.raises(eirl.InvalidInputError, match="votes 0"):
+        eirl.DecoderChannel(decoder, windows, labels, votes=0)
+
+
+def test_demo_records_votes_and_accuracy(tmp_path: Path) -> None:
+    env_bonn = os.environ.pop("EIRL_BONN_DIR", None)
+    try:
+        out = tmp_path / "out"
+        status = main(["demo", "--out", str(out), "--quiet", "--decoder", str(FIXTURE_MODEL), "--votes", "3",
+                       "--rollouts", "100", "--episodes", "2000"])  # fmt: skip
+    finally:
+        if env_bonn is not None:
+            os.environ["EIRL_BONN_DIR"] = env_bonn
+    assert status == 0
+    results = json.loads((out / "results.json").read_text())
+    ch = results["channel"]
+    assert ch["votes"] == 3 and results["settings"]["votes"] == 3
+    assert ch["executed"]["accuracy"] == pytest.approx(1 - ch["executed"]["rate"])
+    assert ch["expected_accuracy"]["votes"] == 3
+    assert "plurality vote over 3" in (out / "report.md").read_text()
+    assert main(["demo", "--out", str(tmp_path / "bad"), "--quiet", "--votes", "0"]) != 0
