@@ -20,7 +20,7 @@ from eirl.train.bonn import BonnError, load_task  # noqa: E402
 from eirl.train.export import export, load_torch  # noqa: E402
 from eirl.train.folds import folds  # noqa: E402
 from eirl.train.model import PRUNABLE, SSGCNet, dense_wnfg, graph_conv  # noqa: E402
-from eirl.train.sweep import TrainParams, evaluate, prune, train_dense  # noqa: E402
+from eirl.train.sweep import TrainParams, evaluate, prune, recalibrate_bn, train_dense  # noqa: E402
 
 torch.set_num_threads(1)
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,6 +91,23 @@ def test_masked_retraining_keeps_weights_and_adam_moments_exactly_zero() -> None
         state = opt.state[p]
         assert torch.count_nonzero(state["exp_avg"][off]) == 0 and torch.count_nonzero(state["exp_avg_sq"][off]) == 0
         assert torch.count_nonzero(p.detach()[masks[name]]) == int(masks[name].sum())
+
+
+def test_batchnorm_recalibration_restores_corrupted_statistics() -> None:
+    x_np, y_np, _ = _data(2)
+    x, y = torch.from_numpy(x_np), torch.from_numpy(y_np)
+    model, _ = train_dense(x, y, 4, TrainParams(epochs_dense=2, progress=False), seed=0)
+    good, _ = evaluate(model, x, y, 4)
+    with torch.no_grad():
+        for m in model.modules():
+            if isinstance(m, torch.nn.BatchNorm1d):
+                m.running_mean.add_(1e3)
+    assert evaluate(model, x, y, 4)[0] < good or good < 0.3
+    weights = {k: v.clone() for k, v in model.state_dict().items() if "running" not in k and "num_batches" not in k}
+    recalibrate_bn(model, x, torch.Generator().manual_seed(0), batches=50)
+    assert all(torch.equal(model.state_dict()[k], v) for k, v in weights.items())
+    assert evaluate(model, x, y, 4)[0] >= good - 0.1
+    assert model.bn1.momentum == 0.1
 
 
 def _data(recordings: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -82,6 +82,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         choices=["constant", "cosine"],
         help="lr schedule of masked retraining (default cosine: lr to ~0 over its epochs)",
     )
+    p.add_argument(
+        "--recalibrate-bn", action="store_true", help="re-estimate BatchNorm statistics after retraining"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=train_decoder)
@@ -171,6 +174,7 @@ def train_decoder(args: argparse.Namespace) -> int:
         admm_lr_schedule=args.admm_lr_schedule,
         retrain_lr_schedule=args.retrain_lr_schedule,
         progress=not args.no_progress,
+        recalibrate_bn=args.recalibrate_bn,
     )
     params.check()
     export_rate = None if args.export_rate == "none" else float(args.export_rate)

@@ -50,6 +50,9 @@ class TrainParams:
     seed: int = 0
     admm_lr_schedule: str = "constant"
     retrain_lr_schedule: str = "cosine"
+    #: Re-estimate the BatchNorm running statistics after masked retraining (off by default; the
+    #: committed sweeps ran without it, see models/sweep-a-e/README.md).
+    recalibrate_bn: bool = False
     progress: bool = True
 
     def check(self) -> None:
@@ -154,7 +157,26 @@ def prune(
     lr = _epochs(
         model, x, y, p.epochs_retrain, p, gen, f"retrain p={rate}", masks=masks, schedule=p.retrain_lr_schedule
     )
+    if p.recalibrate_bn:
+        recalibrate_bn(model, x, gen, batch=p.batch)
     return model, {"admm": la, "retrain": lr}
+
+
+@torch.no_grad()
+def recalibrate_bn(model: SSGCNet, x: torch.Tensor, gen: torch.Generator, batches: int = 200, batch: int = 32) -> None:
+    """Re-estimates every BatchNorm's running statistics: reset, then ``batches`` training-mode
+    forward passes on shuffled batches with a cumulative average; no weight changes."""
+    bns = [m for m in model.modules() if isinstance(m, torch.nn.BatchNorm1d)]
+    momenta = [m.momentum for m in bns]
+    for m in bns:
+        m.reset_running_stats()
+        m.momentum = None
+    model.train()
+    for _ in range(batches):
+        model(x[torch.randperm(len(x), generator=gen)[: max(2, batch)]])
+    for m, mom in zip(bns, momenta):
+        m.momentum = mom
+    model.eval()
 
 
 def cross_validate(
