@@ -9,7 +9,12 @@
    window the shipped decoder's cross-validation confusion matrix executes the intended action
    51.9 % of the time (per action 58.6, 90.3, 22.6, 36.3 %); with 5 windows the exact plurality
    accuracy is 57.7 % (67.7, 99.3, 20.7, 43.0 %; 3 windows: 55.5 %, 7: 59.0 %). Class C is
-   decoded as A more often than as C, so voting hurts that one action. ``--votes 1`` is the paper.
+   decoded as A more often than as C, so voting hurts that one action — and the operators' path
+   on the 8x8 map is mostly "right" (action 2, class C), so on the confusion channel the measured
+   accuracy of a run moves little (seed 0: 29.9 % with 1 window, 30.4 % with 5; results.json
+   records it, per action too). On the decoder channel with the Bonn pool (where the shipped model,
+   trained on all windows, is 97.7 % accurate per window) 5 windows give 100 % (seed 0: 95.4 % →
+   100 %, 11 → 15 strictly qualified trajectories). ``--votes 1`` is the paper.
 2. Simulated operators (5 operators x 10 trials, the paper's protocol: 6 trials with wind, then
    4 with wind on with probability 0.5), or a demonstration set given with ``--demos FILE``.
 3. Qualification (reached the goal, no wind push, shortest length).
@@ -357,12 +362,17 @@ def qualify(
 def channel_stats(demos: eirl.Demonstrations) -> dict[str, Any]:
     """How often the executed action differed from the intended one, over every step."""
     total = differ = 0
+    seen, hit = [0] * 4, [0] * 4
     for i in range(len(demos)):
         for st in demos.steps(i):
             if st["intended"] is not None:
                 total += 1
                 differ += st["intended"] != st["a"]
+                seen[st["intended"]] += 1
+                hit[st["intended"]] += st["intended"] == st["a"]
     return {
+        "intended_per_action": seen,
+        "accuracy_per_action": [h / n if n else None for h, n in zip(hit, seen)],
         "steps": total,
         "misdecoded": differ,
         "rate": differ / total if total else None,

@@ -282,7 +282,7 @@ def blocks(results: dict[str, Any], grid: eirl.GridMap, figures: dict[str, str])
                 "(evidence accumulation, as P300 spellers average repetitions; 1 = the paper's one window per command).")  # fmt: skip
         ea = ch.get("expected_accuracy")
         if ea:
-            text += (f" From the {ch['kind']} channel's matrix the exact per-command accuracy (executed = intended, "
+            text += (f" From the {'pool' if ch['kind'] == 'decoder' else 'confusion channel'}'s confusion matrix the exact per-command accuracy (executed = intended, "
                      f"mean over the four actions) is {100 * ea['one_window_mean']:.1f} % with one window and "
                      f"{100 * ea['mean']:.1f} % with {votes} (per action: "
                      + ", ".join(f"{100 * x:.1f} %" for x in ea["per_action"]) + ").")  # fmt: skip
