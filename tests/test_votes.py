@@ -113,3 +113,20 @@ def test_demo_records_votes_and_accuracy(tmp_path: Path) -> None:
     assert ch["expected_accuracy"]["votes"] == 3
     assert "plurality vote over 3" in (out / "report.md").read_text()
     assert main(["demo", "--out", str(tmp_path / "bad"), "--quiet", "--votes", "0"]) != 0
+
+
+def test_record_channel_votes(monkeypatch: pytest.MonkeyPatch) -> None:
+    from eirl.record import Channel, RecordError
+
+    decoder = eirl.Decoder.load(FIXTURE_MODEL)
+    rng = np.random.default_rng(0)
+    windows = np.round(np.cumsum(rng.normal(0, 20, size=(40, decoder.window)), axis=1)).astype(np.float32)
+    labels = np.arange(40) % decoder.classes
+    channel = Channel(decoder, windows, labels, seed=3, votes=3)
+    for intended in [0, 1, 2, 3] * 3:
+        executed, window, decoded = channel.send(intended)
+        assert decoder.action(int(labels[window])) == intended  # the first window: of the intended class
+        assert executed == decoder.action(decoded)
+    monkeypatch.delattr(eirl, "DecoderChannel", raising=False)
+    with pytest.raises(RecordError, match="--votes 3"):
+        Channel(decoder, windows, labels, seed=3, votes=3)
