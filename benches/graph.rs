@@ -8,9 +8,9 @@
 
 use std::hint::black_box;
 use std::path::PathBuf;
-use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use eirl_benches::quick_group;
 use eirl_graph::{Decoder, Domain, LoadOptions, graph_conv, wnfg};
 
 fn root() -> PathBuf {
@@ -44,18 +44,9 @@ fn windows(count: usize) -> Vec<f32> {
     out
 }
 
-fn configure<'a>(
-    c: &'a mut Criterion,
-    name: &str,
-) -> criterion::BenchmarkGroup<'a, criterion::measurement::WallTime> {
-    let mut g = c.benchmark_group(name);
-    g.sample_size(10).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
-    g
-}
-
 fn decoder_single(c: &mut Criterion) {
     let x = windows(1);
-    let mut g = configure(c, "decoder_single_window");
+    let mut g = quick_group(c, "decoder_single_window");
     g.throughput(Throughput::Elements(1));
     for (label, bytes, opts) in [
         ("pruned_p0.6", model_bytes(true), LoadOptions::default()),
@@ -76,7 +67,7 @@ fn decoder_single(c: &mut Criterion) {
 
 fn decoder_batch(c: &mut Criterion) {
     let x = windows(256);
-    let mut g = configure(c, "decoder_batch256");
+    let mut g = quick_group(c, "decoder_batch256");
     g.throughput(Throughput::Elements(256));
     for (label, bytes) in [("pruned_p0.6", model_bytes(true)), ("dense", model_bytes(false))] {
         let d = Decoder::from_bytes(&bytes).expect("model loads");
@@ -96,7 +87,7 @@ fn decoder_batch(c: &mut Criterion) {
 fn graph(c: &mut Criterion) {
     let x = windows(1);
     let theta: Vec<f32> = (0..256).map(|i| 1.0 + (i % 7) as f32 * 0.1).collect();
-    let mut g = configure(c, "wnfg_per_window");
+    let mut g = quick_group(c, "wnfg_per_window");
     g.throughput(Throughput::Elements(1));
     g.bench_function("csr_build_n10", |b| b.iter(|| wnfg(black_box(&x), 10, Domain::Time).expect("builds")));
     g.bench_function("csr_build_n10_freq", |b| {

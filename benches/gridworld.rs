@@ -5,9 +5,9 @@
 //! Run: `cargo bench -p eirl-benches --bench gridworld -- --noplot`.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use eirl_benches::quick_group;
 use eirl_gridworld::{Dynamics, GridMap, GridWorld, RewardSchedule, TransitionModel, WorldParams};
 use std::hint::black_box;
-use std::time::Duration;
 
 /// Steps per measured iteration of the env bench.
 const STEPS: u64 = 10_000;
@@ -52,8 +52,7 @@ fn run_steps(world: &GridWorld, seed: u64) -> f64 {
 }
 
 fn env_steps(c: &mut Criterion) {
-    let mut group = c.benchmark_group("gridworld/env_step_8x8");
-    group.sample_size(10).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
+    let mut group = quick_group(c, "gridworld/env_step_8x8");
     group.throughput(Throughput::Elements(STEPS));
     for (name, dynamics) in [
         ("wind0.1", Dynamics::windy(0.1)),
@@ -73,8 +72,7 @@ fn env_steps(c: &mut Criterion) {
 }
 
 fn model_building(c: &mut Criterion) {
-    let mut group = c.benchmark_group("gridworld/model_build_wind0.1");
-    group.sample_size(10).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
+    let mut group = quick_group(c, "gridworld/model_build_wind0.1");
     for size in [64usize, 128, 256, 512, 1024] {
         let map = GridMap::random(size, 0.8, 0).expect("p = 0.8 maps are solvable");
         group.throughput(Throughput::Elements((size * size) as u64));
@@ -86,8 +84,7 @@ fn model_building(c: &mut Criterion) {
 }
 
 fn random_maps(c: &mut Criterion) {
-    let mut group = c.benchmark_group("gridworld/random_map");
-    group.sample_size(10).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
+    let mut group = quick_group(c, "gridworld/random_map");
     group.throughput(Throughput::Elements(1 << 20));
     let mut seed = 0u64;
     group.bench_function("1024", |b| {

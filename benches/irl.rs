@@ -6,25 +6,16 @@
 //! Run: `cargo bench -p eirl-benches --bench irl -- --noplot`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use eirl_benches::quick_group;
 use eirl_gridworld::{Action, GridMap, GridWorld};
 use eirl_irl::{
     ApprenticeshipParams, DemoStep, Demonstrations, Features, Policy, Trajectory, apprenticeship,
     empirical_expectations, feature_expectations, max_margin, nearest_mixture,
 };
 use std::hint::black_box;
-use std::time::Duration;
 
 const EXPERTS: [&str; 5] =
     ["RRRRDRRDRDDDDD", "RRRRDRRRDDDDDD", "RRRRRDRDRDDDDD", "RRRRRDRRDDDDDD", "RRRRRRDDRDDDDD"];
-
-fn quick<'c>(
-    c: &'c mut Criterion,
-    name: &str,
-) -> criterion::BenchmarkGroup<'c, criterion::measurement::WallTime> {
-    let mut g = c.benchmark_group(name);
-    g.sample_size(10).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(300));
-    g
-}
 
 /// A demonstration set of one trajectory following a state path.
 fn demos_from_path(world: &GridWorld, path: &[usize]) -> Option<Demonstrations> {
@@ -58,7 +49,7 @@ fn bench(c: &mut Criterion) {
         report.inner_times.iter().sum::<f64>() * 1e3,
         report.solver_times.iter().sum::<f64>() * 1e3
     );
-    let mut g = quick(c, "irl");
+    let mut g = quick_group(c, "irl");
     g.bench_function("max_margin_run_8x8_exact_mu", |b| {
         b.iter(|| apprenticeship(black_box(&world), &phi, &mu_e, &params).expect("run"))
     });

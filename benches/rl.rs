@@ -7,22 +7,14 @@
 //! speed-up over `pathfinding` measured by a short side-by-side timing loop.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use eirl_benches::quick_group;
 use eirl_gridworld::{Action, Dynamics, GridMap, GridWorld, RewardSchedule, Tile, WorldParams};
 use eirl_rl::{
     Astar, AstarOptions, Epsilon, QParams, Reward, ViParams, astar_policy, evaluate_exact,
     evaluate_monte_carlo, q_learning, value_iteration,
 };
 use std::hint::black_box;
-use std::time::{Duration, Instant};
-
-fn quick<'c>(
-    c: &'c mut Criterion,
-    name: &str,
-) -> criterion::BenchmarkGroup<'c, criterion::measurement::WallTime> {
-    let mut g = c.benchmark_group(name);
-    g.sample_size(10).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(300));
-    g
-}
+use std::time::Instant;
 
 /// The `pathfinding` baseline: the same search (Manhattan to the nearest goal, 4 moves, holes as
 /// walls, unit cost) through its generic `astar` with a `Vec` of successors per node.
@@ -65,7 +57,7 @@ fn bench_astar(c: &mut Criterion) {
         ("8x8", GridMap::builtin("8x8").expect("built-in"), 20_000u32),
         ("random1024", GridMap::random(1024, 0.8, 0).expect("solvable"), 20),
     ];
-    let mut g = quick(c, "astar");
+    let mut g = quick_group(c, "astar");
     for (name, map, reps) in &maps {
         let a = ours(map);
         let b = pathfinding_astar(map).map_or(0, |(p, _)| p.len());
@@ -91,7 +83,7 @@ fn bench_astar(c: &mut Criterion) {
     });
     g.finish();
     let map64 = GridMap::random(64, 0.8, 0).expect("solvable");
-    let mut g = quick(c, "astar_policy");
+    let mut g = quick_group(c, "astar_policy");
     g.throughput(Throughput::Elements(map64.n_states() as u64));
     g.bench_function("random64", |bch| bch.iter(|| astar_policy(black_box(&map64))));
     g.finish();
@@ -99,7 +91,7 @@ fn bench_astar(c: &mut Criterion) {
 
 fn bench_q_learning(c: &mut Criterion) {
     let map = GridMap::builtin("8x8").expect("built-in");
-    let mut g = quick(c, "q_learning_60k_det8x8");
+    let mut g = quick_group(c, "q_learning_60k_det8x8");
     for (name, reward, epsilon) in [
         ("shaped_eps0.1", RewardSchedule::SHAPED, Epsilon::Fixed(0.1)),
         ("shaped_exp1to0.01", RewardSchedule::SHAPED, Epsilon::Exponential { start: 1.0, end: 0.01 }),
@@ -129,7 +121,7 @@ fn windy_slippery(size: usize) -> GridWorld {
 fn bench_planning_growth(c: &mut Criterion) {
     let worlds: Vec<(usize, GridWorld)> =
         [64, 128, 256].into_iter().map(|n| (n, windy_slippery(n))).collect();
-    let mut g = quick(c, "value_iteration_slippery0.8_wind0.1");
+    let mut g = quick_group(c, "value_iteration_slippery0.8_wind0.1");
     for (n, w) in &worlds {
         let vi = value_iteration(w, Reward::Schedule, &ViParams::default()).expect("converges");
         println!("value_iteration {n}x{n}: {} sweeps, nnz {}", vi.iterations, w.model().nnz());
@@ -139,7 +131,7 @@ fn bench_planning_growth(c: &mut Criterion) {
         });
     }
     g.finish();
-    let mut g = quick(c, "evaluate_exact_slippery0.8_wind0.1");
+    let mut g = quick_group(c, "evaluate_exact_slippery0.8_wind0.1");
     for (n, w) in &worlds {
         // The closed-loop A* policy (baseline 2). The γ = 0.9 optimal policy on 128² and 256²
         // prefers wandering to a goal hundreds of steps away, which makes the exact evaluation
@@ -174,7 +166,7 @@ fn bench_monte_carlo(c: &mut Criterion) {
     .expect("valid");
     let policy = astar_policy(&map);
     const ROLLOUTS: usize = 20_000;
-    let mut g = quick(c, "evaluate_monte_carlo_8x8_slippery0.8_wind0.2");
+    let mut g = quick_group(c, "evaluate_monte_carlo_8x8_slippery0.8_wind0.2");
     g.throughput(Throughput::Elements(ROLLOUTS as u64));
     g.bench_function("20k_rollouts", |bch| {
         bch.iter(|| evaluate_monte_carlo(&world, &policy, ROLLOUTS, 0).map(|e| e.success_rate))
