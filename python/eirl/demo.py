@@ -5,16 +5,13 @@
    built from the shipped decoder's measured confusion matrix (and the perfect channel when no
    decoder model is found). The output says which. Each command is decided by a plurality vote
    over ``--votes`` (default 5) independently decoded windows of the intended class (ties: the
-   largest summed logit with the real decoder, else the earliest-decoded class). Why 5: with one
-   window the shipped decoder's cross-validation confusion matrix executes the intended action
-   51.9 % of the time (per action 58.6, 90.3, 22.6, 36.3 %); with 5 windows the exact plurality
-   accuracy is 57.7 % (67.7, 99.3, 20.7, 43.0 %; 3 windows: 55.5 %, 7: 59.0 %). Class C is
-   decoded as A more often than as C, so voting hurts that one action — and the operators' path
-   on the 8x8 map is mostly "right" (action 2, class C), so on the confusion channel the measured
-   accuracy of a run moves little (seed 0: 29.9 % with 1 window, 30.4 % with 5; results.json
-   records it, per action too). On the decoder channel with the Bonn pool (where the shipped model,
-   trained on all windows, is 97.7 % accurate per window) 5 windows give 100 % (seed 0: 95.4 % →
-   100 %, 11 → 15 strictly qualified trajectories). ``--votes 1`` is the paper.
+   largest summed logit with the real decoder, else the earliest-decoded class). Why 5:
+   with one window the shipped decoder's cross-validation confusion matrix executes the intended
+   action 74.7 % of the time (per action 79.9, 82.8, 67.2, 68.7 %); with 5 windows the exact
+   plurality accuracy is 90.3 % (96.4, 96.9, 84.0, 83.9 %; 3 windows: 84.8 %, 7: 93.3 %), so a
+   14-command shortest path survives often enough to qualify (seed 0: 6 of 50 trajectories with
+   5 votes, none with 1). results.json records the measured accuracy of each run, per action too.
+   ``--votes 1`` is the paper.
 2. Simulated operators (5 operators x 10 trials, the paper's protocol: 6 trials with wind, then
    4 with wind on with probability 0.5), or a demonstration set given with ``--demos FILE``.
 3. Qualification (reached the goal, no wind push, shortest length).
