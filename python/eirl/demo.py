@@ -9,8 +9,10 @@
    with one window the shipped decoder's cross-validation confusion matrix executes the intended
    action 74.7 % of the time (per action 79.9, 82.8, 67.2, 68.7 %); with 5 windows the exact
    plurality accuracy is 90.3 % (96.4, 96.9, 84.0, 83.9 %; 3 windows: 84.8 %, 7: 93.3 %), so a
-   14-command shortest path survives often enough to qualify (seed 0: 6 of 50 trajectories with
-   5 votes, none with 1). results.json records the measured accuracy of each run, per action too.
+   14-command shortest path survives far more often (5 votes: 6 and 7 of 50 trajectories
+   qualify strictly for seeds 1 and 2; for seed 0 wind pushes 36 of 50 and none does, and the
+   relaxed set is used, as the report says). results.json records the measured accuracy of each
+   run, per action too.
    ``--votes 1`` is the paper.
 2. Simulated operators (5 operators x 10 trials, the paper's protocol: 6 trials with wind, then
    4 with wind on with probability 0.5), or a demonstration set given with ``--demos FILE``.
