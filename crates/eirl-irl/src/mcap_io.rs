@@ -61,31 +61,24 @@ pub fn to_mcap_bytes(demos: &Demonstrations) -> Result<Vec<u8>> {
     let none = BTreeMap::new();
     let episode_channel = writer.add_channel(episode_schema, EPISODE_TOPIC, "json", &none).map_err(e)?;
     let step_channel = writer.add_channel(step_schema, STEP_TOPIC, "json", &none).map_err(e)?;
-    let (mut time, mut ep_seq, mut step_seq) = (0u64, 0u32, 0u32);
+    // Every message gets the next log time; each channel counts its own sequence numbers.
+    let mut time = 0u64;
+    let mut seq: BTreeMap<u16, u32> = BTreeMap::new();
+    let mut write = |writer: &mut mcap::Writer<Cursor<Vec<u8>>>,
+                     channel_id: u16,
+                     json: serde_json::Result<Vec<u8>>| {
+        let data = json.map_err(|x| mcap_err("<bytes>", x))?;
+        let sequence = seq.entry(channel_id).or_insert(0);
+        let header = MessageHeader { channel_id, sequence: *sequence, log_time: time, publish_time: time };
+        *sequence = sequence.wrapping_add(1);
+        time += 1;
+        writer.write_to_known_channel(&header, &data).map_err(e)
+    };
     for (episode, traj) in demos.trajectories.iter().enumerate() {
         let msg = EpisodeMsg { episode, meta: traj.meta.clone(), n_steps: traj.steps.len() };
-        let data = serde_json::to_vec(&msg).map_err(|x| mcap_err("<bytes>", x))?;
-        let header = MessageHeader {
-            channel_id: episode_channel,
-            sequence: ep_seq,
-            log_time: time,
-            publish_time: time,
-        };
-        writer.write_to_known_channel(&header, &data).map_err(e)?;
-        ep_seq = ep_seq.wrapping_add(1);
-        time += 1;
+        write(&mut writer, episode_channel, serde_json::to_vec(&msg))?;
         for (t, step) in traj.steps.iter().enumerate() {
-            let data = serde_json::to_vec(&StepMsg { episode, t, step: *step })
-                .map_err(|x| mcap_err("<bytes>", x))?;
-            let header = MessageHeader {
-                channel_id: step_channel,
-                sequence: step_seq,
-                log_time: time,
-                publish_time: time,
-            };
-            writer.write_to_known_channel(&header, &data).map_err(e)?;
-            step_seq = step_seq.wrapping_add(1);
-            time += 1;
+            write(&mut writer, step_channel, serde_json::to_vec(&StepMsg { episode, t, step: *step }))?;
         }
     }
     writer.finish().map_err(e)?;
