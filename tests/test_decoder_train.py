@@ -276,3 +276,23 @@ def test_train_decoder_holdout_export_excludes_the_segment_fold(tmp_path: Path) 
     assert held["windows"] == int((fold == 0).sum()) == sum(map(sum, held["confusion"]))
     with pytest.raises(ValueError, match="holdout fold 5"):
         main([*args[:-2], "--export-holdout-fold", "5", "--out", str(out)])
+
+
+def test_parallel_cross_validation_gives_the_same_numbers() -> None:
+    from eirl.train.sweep import cross_validate, cross_validate_all
+
+    gen = np.random.default_rng(3)
+    windows = (gen.standard_normal((64, 256)) * 100).astype(np.float32)
+    labels = np.repeat(np.arange(2), 32).astype(np.int64)
+    recordings = np.repeat(np.arange(8), 8).astype(np.int64)
+    windows[labels == 1] *= 3
+    p = TrainParams(epochs_dense=1, epochs_admm=1, epochs_retrain=1, batch=16, progress=False)
+    serial = cross_validate_all(windows, labels, recordings, ["window", "segment"], [0.5], p, k=2)
+    parallel = cross_validate_all(windows, labels, recordings, ["window", "segment"], [0.5], p, k=2, jobs=2)
+    assert serial.keys() == parallel.keys() == {"window", "segment"}
+    for protocol in serial:
+        assert serial[protocol]["table"] == parallel[protocol]["table"]
+        assert serial[protocol]["folds_run"] == 2
+    assert cross_validate(windows, labels, recordings, "segment", [0.5], p, k=2)["table"] == serial["segment"]["table"]
+    with pytest.raises(ValueError, match="jobs 0"):
+        cross_validate_all(windows, labels, recordings, ["window"], [0.5], p, k=2, jobs=0)

@@ -215,41 +215,10 @@ impl Decoder {
         check_finite(window, index)
     }
 
-    /// The forward pass on a checked window.
+    /// The forward pass on a checked window (the kernels compiled for the best instruction set the
+    /// CPU has, chosen at run time; see [`forward`]).
     fn forward(&self, window: &[f32], ws: &mut Workspace, logits: &mut [f32]) {
-        let Workspace { x, fft, bufs, acc, hidden } = ws;
-        match self.info.scaling {
-            Scaling::Raw => x.copy_from_slice(window),
-            Scaling::Standardize => {
-                let len = window.len() as f64;
-                let mean = window.iter().map(|&v| f64::from(v)).sum::<f64>() / len;
-                let var = window.iter().map(|&v| (f64::from(v) - mean).powi(2)).sum::<f64>() / len;
-                let sd = var.sqrt().max(1e-12);
-                for (o, &v) in x.iter_mut().zip(window) {
-                    *o = ((f64::from(v) - mean) / sd) as f32;
-                }
-            }
-        }
-        if let Some(spec) = &self.spectrum {
-            acc.copy_from_slice(x);
-            spec.magnitudes(acc, fft, x);
-        }
-        let pad0 = self.convs[0].pad;
-        graph_conv_into(x, &self.theta, self.info.n, &mut acc[..]);
-        bufs[0][pad0..pad0 + x.len()].copy_from_slice(acc);
-        for (l, conv) in self.convs.iter().enumerate() {
-            let (head, tail) = bufs.split_at_mut(l + 1);
-            let (stride, pad) = match self.convs.get(l + 1) {
-                Some(next) => (next.len + 2 * next.pad, next.pad),
-                None => (conv.len / 2, 0),
-            };
-            conv.forward(&head[l], acc, &mut tail[0], stride, pad);
-        }
-        self.fc1.forward(&bufs[4], hidden);
-        for h in hidden.iter_mut() {
-            *h = h.max(0.0);
-        }
-        self.fc2.forward(hidden, logits);
+        forward(self, window, ws, logits);
     }
 
     /// The logits of one window into `logits` (length C), with caller-owned scratch.
@@ -339,6 +308,54 @@ impl Decoder {
         let c = self.info.classes;
         Ok(self.logits_batch(windows)?.chunks_exact(c).map(argmax).collect())
     }
+}
+
+/// The forward pass of `dec` on a checked window.
+///
+/// Compiled once per instruction set (AVX-512, AVX2, AVX, NEON and the baseline) and dispatched at
+/// run time by `multiversion`: the kernels it inlines vectorise wider where the CPU allows. No
+/// floating-point contraction is enabled, so every version computes the same sums in the same
+/// order and returns bit-identical logits.
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+avx",
+    "aarch64+neon"
+))]
+fn forward(dec: &Decoder, window: &[f32], ws: &mut Workspace, logits: &mut [f32]) {
+    let Workspace { x, fft, bufs, acc, hidden } = ws;
+    match dec.info.scaling {
+        Scaling::Raw => x.copy_from_slice(window),
+        Scaling::Standardize => {
+            let len = window.len() as f64;
+            let mean = window.iter().map(|&v| f64::from(v)).sum::<f64>() / len;
+            let var = window.iter().map(|&v| (f64::from(v) - mean).powi(2)).sum::<f64>() / len;
+            let sd = var.sqrt().max(1e-12);
+            for (o, &v) in x.iter_mut().zip(window) {
+                *o = ((f64::from(v) - mean) / sd) as f32;
+            }
+        }
+    }
+    if let Some(spec) = &dec.spectrum {
+        acc.copy_from_slice(x);
+        spec.magnitudes(acc, fft, x);
+    }
+    let pad0 = dec.convs[0].pad;
+    graph_conv_into(x, &dec.theta, dec.info.n, &mut acc[..]);
+    bufs[0][pad0..pad0 + x.len()].copy_from_slice(acc);
+    for (l, conv) in dec.convs.iter().enumerate() {
+        let (head, tail) = bufs.split_at_mut(l + 1);
+        let (stride, pad) = match dec.convs.get(l + 1) {
+            Some(next) => (next.len + 2 * next.pad, next.pad),
+            None => (conv.len / 2, 0),
+        };
+        conv.forward(&head[l], acc, &mut tail[0], stride, pad);
+    }
+    dec.fc1.forward(&bufs[4], hidden);
+    for h in hidden.iter_mut() {
+        *h = h.max(0.0);
+    }
+    dec.fc2.forward(hidden, logits);
 }
 
 /// The index of the first largest value.

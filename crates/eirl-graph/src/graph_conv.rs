@@ -8,6 +8,7 @@ use crate::wnfg::{check_field, check_finite};
 ///
 /// Terms outside 0..N−1 are omitted. `x`, `theta` and `h` have the same length; `n` ≥ 1. Two
 /// contiguous (vectorised) passes per k; results agree with the torch layer to rounding.
+#[inline(always)]
 pub(crate) fn graph_conv_into(x: &[f32], theta: &[f32], n: usize, h: &mut [f32]) {
     let len = x.len();
     h.fill(0.0);

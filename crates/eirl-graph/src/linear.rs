@@ -54,6 +54,7 @@ impl Linear {
     }
 
     /// y = W x + b.
+    #[inline(always)]
     pub fn forward(&self, x: &[f32], y: &mut [f32]) {
         match self {
             Linear::Dense { wt, bias } => {

@@ -67,7 +67,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--domain", default="time", choices=["time", "freq"])
     p.add_argument("--scaling", default="raw", choices=["raw", "standardize"])
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads per process (default 1)")
+    p.add_argument(
+        "--jobs", type=int, default=1, help="worker processes for the CV folds (default 1; same numbers)"
+    )
     p.add_argument("--export-rate", default="0.6", help="rate of the exported model, or 'none'")
     p.add_argument(
         "--export-holdout-fold",
@@ -83,7 +86,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="lr schedule of masked retraining (default cosine: lr to ~0 over its epochs)",
     )
     p.add_argument(
-        "--recalibrate-bn", action="store_true", help="re-estimate BatchNorm statistics after retraining"
+        "--recalibrate-bn",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="re-estimate BatchNorm statistics after retraining (default on)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--out", required=True, help="output folder")
@@ -155,7 +161,7 @@ def train_decoder(args: argparse.Namespace) -> int:
     from .bonn import load_task
     from .export import export
     from .folds import folds
-    from .sweep import TrainParams, cross_validate, evaluate, prune, train_dense
+    from .sweep import TrainParams, cross_validate_all, evaluate, prune, train_dense
 
     torch.set_num_threads(args.threads)
     out = Path(args.out)
@@ -184,11 +190,22 @@ def train_decoder(args: argparse.Namespace) -> int:
     data = load_task(args.data, args.task, args.recordings_per_set)
     out.mkdir(parents=True, exist_ok=True)
     started = time.time()
-    results = {}
-    for protocol in [s for s in args.protocols.split(",") if s]:
-        results[protocol] = cross_validate(
-            data.windows, data.labels, data.recordings, protocol, args.rates, params, args.folds, args.fold_limit
-        )
+    protocols = [s for s in args.protocols.split(",") if s]
+    for protocol in protocols:
+        if protocol not in ("window", "segment"):
+            raise ValueError(f"unknown protocol {protocol!r}; expected window or segment")
+    results = cross_validate_all(
+        data.windows,
+        data.labels,
+        data.recordings,
+        protocols,
+        args.rates,
+        params,
+        args.folds,
+        args.fold_limit,
+        jobs=args.jobs,
+        threads=args.threads,
+    )
     cv_seconds = time.time() - started
     metrics: dict[str, Any] = {
         "task": args.task,

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -50,9 +50,10 @@ class TrainParams:
     seed: int = 0
     admm_lr_schedule: str = "constant"
     retrain_lr_schedule: str = "cosine"
-    #: Re-estimate the BatchNorm running statistics after masked retraining (off by default; the
-    #: committed sweeps ran without it, see models/sweep-a-e/README.md).
-    recalibrate_bn: bool = False
+    #: Re-estimate the BatchNorm running statistics after masked retraining (default on: the
+    #: momentum averages left by training can be far from the pruned network's statistics, which
+    #: collapsed A-E at p >= 0.9 to chance before, see models/sweep-a-e/README.md).
+    recalibrate_bn: bool = True
     progress: bool = True
 
     def check(self) -> None:
@@ -179,6 +180,120 @@ def recalibrate_bn(model: SSGCNet, x: torch.Tensor, gen: torch.Generator, batche
     model.eval()
 
 
+def run_fold(
+    windows: np.ndarray,
+    labels: np.ndarray,
+    recordings: np.ndarray,
+    protocol: str,
+    fold_index: int,
+    rates: list[float],
+    p: TrainParams,
+    k: int = 5,
+) -> dict[str, Any]:
+    """One fold of k-fold CV: the dense model and every rate trained on the other folds.
+
+    Returns ``{"accuracy": {key: float}, "confusion": {key: array}, "nonzero": {rate key: [nz, total]},
+    "losses": {key: ...}}`` with keys "dense" and f"{rate:g}". Seeds depend only on ``p.seed`` and
+    ``fold_index``, so a fold gives the same numbers whichever process runs it.
+    """
+    classes = int(labels.max()) + 1
+    fold = folds(labels, recordings, protocol, k, p.seed)
+    x_all, y_all = torch.from_numpy(windows), torch.from_numpy(labels)
+    tr, te = np.flatnonzero(fold != fold_index), np.flatnonzero(fold == fold_index)
+    xt, yt, xe, ye = x_all[tr], y_all[tr], x_all[te], y_all[te]
+    seed = p.seed * 1000 + fold_index * 100
+    dense, ld = train_dense(xt, yt, classes, p, seed)
+    a, c = evaluate(dense, xe, ye, classes)
+    out: dict[str, Any] = {"accuracy": {"dense": a}, "confusion": {"dense": c}, "nonzero": {}, "losses": {"dense": ld}}
+    for i, r in enumerate(rates):
+        model, lr = prune(dense, xt, yt, r, p, seed + 1 + i)
+        a, c = evaluate(model, xe, ye, classes)
+        key = f"{r:g}"
+        out["accuracy"][key] = a
+        out["confusion"][key] = c
+        out["nonzero"][key] = list(nonzero_counts(model.state_dict().items()))
+        out["losses"][key] = lr
+    return out
+
+
+def _summarise(protocol: str, k: int, runs: list[dict[str, Any]], rates: list[float], classes: int) -> dict[str, Any]:
+    """The CV table of one protocol from its fold runs (in fold order)."""
+    table = {}
+    for key in ["dense", *[f"{r:g}" for r in rates]]:
+        acc = [run["accuracy"][key] for run in runs]
+        cm = np.zeros((classes, classes), dtype=np.int64)
+        for run in runs:
+            cm += run["confusion"][key]
+        table[key] = {
+            "accuracy_mean": float(np.mean(acc)),
+            "accuracy_std": float(np.std(acc)),
+            "fold_accuracy": acc,
+            "confusion": cm.tolist(),
+            "recall": (cm.diagonal() / np.maximum(cm.sum(1), 1)).tolist(),
+            "nonzero_total": runs[-1]["nonzero"].get(key),
+        }
+    losses = {f"fold{f}": run["losses"] for f, run in enumerate(runs)}
+    return {"protocol": protocol, "folds": k, "folds_run": len(runs), "table": table, "losses": losses}
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _worker_init(windows: np.ndarray, labels: np.ndarray, recordings: np.ndarray, threads: int) -> None:
+    torch.set_num_threads(threads)
+    _WORKER.update(windows=windows, labels=labels, recordings=recordings)
+
+
+def _worker_fold(protocol: str, fold_index: int, rates: list[float], p: TrainParams, k: int) -> dict[str, Any]:
+    w = _WORKER
+    return run_fold(w["windows"], w["labels"], w["recordings"], protocol, fold_index, rates, p, k)
+
+
+def cross_validate_all(
+    windows: np.ndarray,
+    labels: np.ndarray,
+    recordings: np.ndarray,
+    protocols: list[str],
+    rates: list[float],
+    p: TrainParams,
+    k: int = 5,
+    fold_limit: int | None = None,
+    jobs: int = 1,
+    threads: int = 1,
+) -> dict[str, dict[str, Any]]:
+    """k-fold CV of the dense model and every rate under each protocol, as {protocol: result}.
+
+    With ``jobs`` > 1 the (protocol, fold) units run in that many worker processes (spawned, each
+    with ``threads`` torch threads; one progress bar over the units); the numbers are the same as
+    with ``jobs`` = 1, since each fold's seeds depend only on the fold.
+    """
+    p.check()
+    if jobs < 1:
+        raise ValueError(f"jobs {jobs} must be >= 1")
+    classes = int(labels.max()) + 1
+    units = [(protocol, f) for protocol in protocols for f in range(fold_limit or k)]
+    done: dict[tuple[str, int], dict[str, Any]] = {}
+    if jobs == 1:
+        for protocol, f in tqdm(units, desc="CV folds", disable=not p.progress):
+            done[(protocol, f)] = run_fold(windows, labels, recordings, protocol, f, rates, p, k)
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        quiet = replace(p, progress=False)
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(
+            jobs, mp_context=ctx, initializer=_worker_init, initargs=(windows, labels, recordings, threads)
+        ) as pool:
+            futures = {pool.submit(_worker_fold, pr, f, rates, quiet, k): (pr, f) for pr, f in units}
+            for fut in tqdm(as_completed(futures), total=len(units), desc="CV folds", disable=not p.progress):
+                done[futures[fut]] = fut.result()
+    return {
+        protocol: _summarise(protocol, k, [done[(protocol, f)] for f in range(fold_limit or k)], rates, classes)
+        for protocol in protocols
+    }
+
+
 def cross_validate(
     windows: np.ndarray,
     labels: np.ndarray,
@@ -190,40 +305,4 @@ def cross_validate(
     fold_limit: int | None = None,
 ) -> dict[str, Any]:
     """k-fold CV of the dense model and every rate; per-fold accuracies, summed confusions, sizes."""
-    p.check()
-    classes = int(labels.max()) + 1
-    fold = folds(labels, recordings, protocol, k, p.seed)
-    x_all, y_all = torch.from_numpy(windows), torch.from_numpy(labels)
-    keys = ["dense", *[f"{r:g}" for r in rates]]
-    acc: dict[str, list[float]] = {key: [] for key in keys}
-    conf = {key: np.zeros((classes, classes), dtype=np.int64) for key in keys}
-    nonzero: dict[str, list[int]] = {}
-    losses: dict[str, Any] = {}
-    for f in tqdm(range(fold_limit or k), desc=f"{protocol} folds", disable=not p.progress):
-        tr, te = np.flatnonzero(fold != f), np.flatnonzero(fold == f)
-        xt, yt, xe, ye = x_all[tr], y_all[tr], x_all[te], y_all[te]
-        seed = p.seed * 1000 + f * 100
-        dense, ld = train_dense(xt, yt, classes, p, seed)
-        a, c = evaluate(dense, xe, ye, classes)
-        acc["dense"].append(a)
-        conf["dense"] += c
-        losses[f"fold{f}"] = {"dense": ld}
-        for i, r in enumerate(rates):
-            model, lr = prune(dense, xt, yt, r, p, seed + 1 + i)
-            a, c = evaluate(model, xe, ye, classes)
-            acc[f"{r:g}"].append(a)
-            conf[f"{r:g}"] += c
-            nonzero[f"{r:g}"] = list(nonzero_counts(model.state_dict().items()))
-            losses[f"fold{f}"][f"{r:g}"] = lr
-    table = {}
-    for key in keys:
-        cm = conf[key]
-        table[key] = {
-            "accuracy_mean": float(np.mean(acc[key])),
-            "accuracy_std": float(np.std(acc[key])),
-            "fold_accuracy": acc[key],
-            "confusion": cm.tolist(),
-            "recall": (cm.diagonal() / np.maximum(cm.sum(1), 1)).tolist(),
-            "nonzero_total": nonzero.get(key),
-        }
-    return {"protocol": protocol, "folds": k, "folds_run": fold_limit or k, "table": table, "losses": losses}
+    return cross_validate_all(windows, labels, recordings, [protocol], rates, p, k, fold_limit)[protocol]
