@@ -260,7 +260,7 @@ pub fn q_learning(
             };
             let target = if kind == 0 {
                 let nr = &q[s_next];
-                reward + gamma * nr[0].max(nr[1]).max(nr[2].max(nr[3]))
+                reward + gamma * max4(nr)
             } else {
                 reward
             };
@@ -286,6 +286,14 @@ fn argmax_row(r: &[f64; 4]) -> usize {
     let w01 = usize::from(r[1] > r[0]);
     let w23 = 2 + usize::from(r[3] > r[2]);
     if r[w23] > r[w01] { w23 } else { w01 }
+}
+
+/// The largest of four Q values as a plain `maxsd` tree: Q stays finite, so `f64::max`'s NaN
+/// handling (three extra instructions per comparison on the loop's critical path) is not needed.
+#[inline]
+fn max4(r: &[f64; 4]) -> f64 {
+    let m = |a: f64, b: f64| if a > b { a } else { b };
+    m(m(r[0], r[1]), m(r[2], r[3]))
 }
 
 /// A deterministic transition, precomputed.
