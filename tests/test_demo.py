@@ -184,6 +184,22 @@ def test_demos_from_a_file(tmp_path: Path) -> None:
     check_safety(results)
 
 
+def test_relaxed_expert_set_keeps_the_shortest_observed(tmp_path: Path) -> None:
+    """No trajectory is a shortest path: the experts are the three shortest (ties included), not
+    every goal-reaching one, so a long wandering demonstration does not teach loitering."""
+    world = eirl.GridWorld(eirl.GridMap.builtin("8x8"))
+    paths = ["L" * k + "RRRRRRRDDDDDDD" for k in (1, 2, 2, 3, 9)]
+    eirl.Demonstrations.from_actions(world, paths).save(tmp_path / "wander.mcap")
+    results = run_demo(tmp_path / "out", "--demos", str(tmp_path / "wander.mcap"), "--rollouts", "200")
+    q = results["qualified"]
+    assert q["strict"] == 0 and q["rule"] == "relaxed: goal, no wind push, shortest observed"
+    assert q["trajectories"] == 3 and sorted(q["steps"]) == [15, 16, 16]
+    assert "3 shortest (16 steps or fewer) of the 5" in q["note"]
+    assert results["methods"]["eirl_lam0"]["greedy"]["steps"] == 14
+    assert results["methods"]["experts"]["greedy"]["steps"] == 14  # the way on, not the wall bumps
+    assert results["methods"]["eirl_lam1"]["greedy"]["steps"] == 14
+
+
 @pytest.mark.skipif(bonn_dir() is None, reason="the Bonn EEG data is not at ../shared/data/bonn (EIRL_BONN_DIR)")
 @pytest.mark.skipif(not SHIPPED, reason="no shipped decoder under models/ (the fixture decoder is untrained)")
 def test_decoder_channel_end_to_end(tmp_path: Path) -> None:

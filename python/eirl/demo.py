@@ -330,9 +330,13 @@ def qualify(
     """The expert set, the rule that chose it, and the world to learn on.
 
     The qualified trajectories (goal, no wind push, shortest length, method.md §8) when at least
-    ``min_qualified`` qualify. A noisy channel rarely gives a shortest path, so then, in turn:
-    every trajectory that reached the goal with no wind push; every trajectory that reached the
-    goal (learned on the world with the trials' wind, the only one that explains the pushes). The
+    ``min_qualified`` qualify. A noisy channel rarely gives a shortest path, so then the length
+    rule is relaxed to the shortest observed — the ``min_qualified`` shortest trajectories (and
+    any as short as the last of them) — among, in turn: the trajectories that reached the goal
+    with no wind push; those that reached the goal (learned on the world with the trials' wind,
+    the only one that explains the pushes). Long wandering demonstrations are left out because
+    they teach max-margin a reward that pays for staying on the ice (seed 0 with one vote: every
+    goal-reaching demonstration, 16 to 32 steps, gave a learned policy that never enters G). The
     rule used is recorded; with no trajectory at the goal there is nothing to learn from (error)."""
     strict = demos.qualified(world)
     need = DEFAULTS["min_qualified"]
@@ -348,14 +352,26 @@ def qualify(
             "to demonstrate anything (see the decoder's confusion matrix)"
         )
     why = f"only {len(strict)} trajectories met the strict rule (fewer than {need})"
+
+    def shortest(pool: list[int]) -> tuple[list[int], int]:
+        steps = {i: len(demos.states(i)) - 1 for i in pool}
+        cut = sorted(steps.values())[min(need, len(pool)) - 1]
+        return [i for i in pool if steps[i] <= cut], cut
+
     if len(calm) >= need or len(calm) == len(at_goal):
-        note = f"{why}: the expert set is every trajectory that reached the goal with no wind push"
-        return eirl.select_demonstrations(demos, calm), dict(info, rule="relaxed: goal, no wind push", note=note), world
+        chosen, cut = shortest(calm)
+        note = (f"{why}: the expert set is the {len(chosen)} shortest ({cut} steps or fewer) of the "
+                f"{len(calm)} trajectories that reached the goal with no wind push")  # fmt: skip
+        rule = "relaxed: goal, no wind push, shortest observed"
+        return eirl.select_demonstrations(demos, chosen), dict(info, rule=rule, note=note), world
     wind = max(float(demos.metadata(i)["wind"]) for i in at_goal)
-    note = (f"{why} and {len(calm)} reached the goal unpushed: the expert set is every trajectory that "
-            f"reached the goal, wind pushes included, learned on the world with wind {wind:g}")  # fmt: skip
+    chosen, cut = shortest(at_goal)
+    note = (f"{why} and {len(calm)} reached the goal unpushed: the expert set is the {len(chosen)} shortest "
+            f"({cut} steps or fewer) of the {len(at_goal)} trajectories that reached the goal, wind pushes "
+            f"included, learned on the world with wind {wind:g}")  # fmt: skip
     learn_world = world.with_wind(wind) if wind > 0 else world
-    return eirl.select_demonstrations(demos, at_goal), dict(info, rule="relaxed: goal", note=note), learn_world
+    rule = "relaxed: goal, shortest observed"
+    return eirl.select_demonstrations(demos, chosen), dict(info, rule=rule, note=note), learn_world
 
 
 def channel_stats(demos: eirl.Demonstrations) -> dict[str, Any]:

@@ -187,13 +187,14 @@ def plan_eirl(
 
 
 def expert_policy(grid: eirl.GridMap, demos: eirl.Demonstrations) -> np.ndarray:
-    """The experts' policy: their most frequent action at every state they visited (ties: the
-    lowest action), the A* policy elsewhere."""
+    """The experts' policy: their most frequent action at every state they visited, each
+    trajectory voting once per state with the action of its last visit there (as the Rust
+    ``ExpertGuide`` of λ does; ties: the lowest action), the A* policy elsewhere."""
     counts: dict[int, Counter[int]] = {}
     for i in range(len(demos)):
-        states, actions = demos.states(i), demos.actions(i)
-        for s, a in zip(states, actions):
-            counts.setdefault(int(s), Counter())[int(a)] += 1
+        last = {int(s): int(a) for s, a in zip(demos.states(i), demos.actions(i))}
+        for s, a in last.items():
+            counts.setdefault(s, Counter())[a] += 1
     policy = plan_astar(grid)
     for s, c in counts.items():
         best = max(c.values())

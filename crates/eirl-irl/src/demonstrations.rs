@@ -274,13 +274,28 @@ impl Demonstrations {
     }
 
     /// For every state, the experts' most frequent executed action there, `None` where no
-    /// trajectory visited it. Ties go to the lowest action index (`LEFT < DOWN < RIGHT < UP`).
+    /// trajectory visited it. Each trajectory votes once per state it visited, with the action of
+    /// its last visit (the one with which it left the state for good): a demonstration that
+    /// bumped a wall or circled back before moving on counts for where it finally went, so the
+    /// detours of a noisy channel do not outvote the way on. For trajectories that visit each
+    /// state once this is the plain per-step count. Ties go to the lowest action index
+    /// (`LEFT < DOWN < RIGHT < UP`).
     pub fn most_frequent_actions(&self, n_states: usize) -> Vec<Option<u8>> {
         let mut counts = vec![[0u32; 4]; n_states];
+        let mut last: Vec<Option<u8>> = vec![None; n_states];
+        let mut seen = Vec::new();
         for t in &self.trajectories {
             for st in &t.steps {
                 if st.s < n_states && st.a < 4 {
-                    counts[st.s][usize::from(st.a)] += 1;
+                    if last[st.s].is_none() {
+                        seen.push(st.s);
+                    }
+                    last[st.s] = Some(st.a);
+                }
+            }
+            for s in seen.drain(..) {
+                if let Some(a) = last[s].take() {
+                    counts[s][usize::from(a)] += 1;
                 }
             }
         }

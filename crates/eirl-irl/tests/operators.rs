@@ -141,3 +141,20 @@ fn expert_guide_follows_with_probability_lambda() {
     assert!(ql.successes > 0);
     assert!(eirl_plan(&world, &[1.0], &phi, &demos, 0.5, &params).is_err());
 }
+
+#[test]
+fn expert_actions_count_each_trajectory_once_per_state_by_its_last_visit() {
+    let world = world();
+    // Bumping the west wall at the start three times, then east: the start's action is RIGHT,
+    // not the LEFT the per-step count would give; a second expert goes DOWN first.
+    let demos =
+        eirl_irl::Demonstrations::from_actions(&world, &["LLLRRRRRRRDDDDDDD", "DRRRRRRRDDDDDD"]).unwrap();
+    let actions = demos.most_frequent_actions(64);
+    assert_eq!(actions[0], Some(1)); // one vote each for DOWN and RIGHT: the tie goes to DOWN
+    let one = eirl_irl::Demonstrations::from_actions(&world, &["LLLRRRRRRRDDDDDDD"]).unwrap();
+    assert_eq!(one.most_frequent_actions(64)[0], Some(2));
+    // a plain shortest path: every visited state keeps its one action
+    let straight = eirl_irl::Demonstrations::from_actions(&world, &["RRRRRRRDDDDDDD"]).unwrap();
+    let a = straight.most_frequent_actions(64);
+    assert_eq!((a[0], a[7], a[15], a[63]), (Some(2), Some(1), Some(1), None));
+}
