@@ -7,10 +7,10 @@
    over ``--votes`` (default 5) independently decoded windows of the intended class (ties: the
    largest summed logit with the real decoder, else the earliest-decoded class). Why 5:
    with one window the shipped decoder's cross-validation confusion matrix executes the intended
-   action 74.1 % of the time (per action 79.6, 83.1, 66.5, 67.1 %); with 5 windows the exact
-   plurality accuracy is 89.8 % (96.2, 96.9, 83.5, 82.5 %; 3 windows: 84.2 %, 7: 92.8 %), so a
-   14-command shortest path survives far more often (5 votes: 6 and 7 of 50 trajectories
-   qualify strictly for seeds 1 and 2; for seed 0 wind pushes 36 of 50 and none does, and the
+   action 76.4 % of the time (per action 85.4, 87.4, 66.8, 65.9 %); with 5 windows the exact
+   plurality accuracy is 89.6 % (98.5, 98.6, 81.5, 79.8 %; 3 windows: 85.2 %, 7: 92.1 %), so a
+   14-command shortest path survives far more often (5 votes: 7 of 50 trajectories qualify
+   strictly for seeds 1 and 2; for seed 0 wind pushes 36 of 50 and only one does, and the
    relaxed set is used, as the report says). results.json records the measured accuracy of each
    run, per action too.
    ``--votes 1`` is the paper.
