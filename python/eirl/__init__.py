@@ -83,4 +83,10 @@ __all__ = [
     "value_iteration",
     "simulate_operators",
     "wnfg",
+    "transfer",
+    "TransferResult",
 ]
+
+# The transfer benchmark (Python front end on ``eirl_irl::transfer``); imported last because it
+# uses the names above.
+from .benchmark import TransferResult, transfer  # noqa: E402

@@ -18,11 +18,9 @@ Registrar = Callable[["argparse._SubParsersAction[argparse.ArgumentParser]"], No
 
 
 def _registrars() -> list[Registrar]:
-    from . import demo, record
+    from . import benchmark, demo, record, stages
 
-    from . import stages
-
-    found: list[Registrar] = [demo.add_parser, record.add_parser, stages.add_parser]
+    found: list[Registrar] = [demo.add_parser, record.add_parser, stages.add_parser, benchmark.add_parser]
     # The decoder trainer needs the `train` extra (torch), imported only when it runs.
     if importlib.util.find_spec("torch") is not None:
         from .train import cli as train_cli

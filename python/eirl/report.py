@@ -386,7 +386,7 @@ def _inline(text: str) -> str:
     return "".join(out)
 
 
-def to_html(bl: list[Block], folder: Path) -> str:
+def to_html(bl: list[Block], folder: Path, title: str = "EIRL demo report") -> str:
     body: list[str] = []
     for b in bl:
         kind = b[0]
@@ -413,7 +413,7 @@ def to_html(bl: list[Block], folder: Path) -> str:
         "pre{background:#f6f6f6;padding:.5em;display:inline-block;margin:.3em 1em .3em 0}img{max-width:100%}"
     )
     return (
-        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>EIRL demo report</title>'
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>' + html.escape(title) + '</title>'
         f"<style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
     )
 

@@ -102,6 +102,14 @@ pub enum Error {
         /// What was wrong.
         why: String,
     },
+    /// A map specification of the transfer benchmark that cannot be used.
+    #[error("map {spec:?}: {why}")]
+    BadSpec {
+        /// The specification.
+        spec: String,
+        /// What was wrong.
+        why: String,
+    },
     /// A confusion matrix or class map that is not usable.
     #[error("bad command channel: {why}")]
     BadChannel {

@@ -35,12 +35,14 @@ mod channel;
 mod demonstrations;
 mod error;
 mod expectations;
+mod experts;
 mod features;
 mod max_margin;
 mod mcap_io;
 mod mixture;
 mod operators;
 mod planner;
+pub mod transfer;
 mod voting;
 
 pub use apprenticeship::{
@@ -53,10 +55,12 @@ pub use expectations::{
     EXACT_TOL, Policy, discounted_occupancy, empirical_expectations, feature_expectations,
     feature_expectations_mc,
 };
+pub use experts::{ExpertRule, ExpertSet, expert_set};
 pub use features::Features;
 pub use max_margin::{MarginSolution, max_margin};
 pub use mcap_io::{EPISODE_TOPIC, STEP_TOPIC, from_mcap_bytes, read_mcap, to_mcap_bytes, write_mcap};
 pub use mixture::{Mixture, nearest_mixture};
 pub use operators::{OperatorModel, OperatorReward, ProtocolParams, simulate_operators};
 pub use planner::{ExpertGuide, eirl_plan};
+pub use transfer::{Horizon, expand_map_spec, load_map_spec};
 pub use voting::Voting;

@@ -12,6 +12,7 @@ mod gridworld;
 mod irl;
 mod pipeline;
 mod rl;
+mod transfer;
 
 /// The `eirl._eirl` extension module.
 #[pymodule]
@@ -23,5 +24,6 @@ fn _eirl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     irl::register(m)?;
     graph::register(m)?;
     pipeline::register(m)?;
+    transfer::register(m)?;
     Ok(())
 }
