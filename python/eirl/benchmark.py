@@ -129,7 +129,11 @@ class TransferResult:
     timings: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The content of ``results.json``: everything but the timings (which differ between
+        runs, so that the same seed gives the same file)."""
+        d = asdict(self)
+        d.pop("timings")
+        return d
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=1, ensure_ascii=False) + "\n"
@@ -265,8 +269,12 @@ def transfer(
     reports: list[dict[str, Any]] = []
     setup_json = json.dumps(setup)
     step = max(chunk, jobs or os.cpu_count() or 1)
+    phases: dict[str, float] = {}
     for i in range(0, len(specs), step):
-        reports += json.loads(_eirl.transfer_maps(setup_json, specs[i : i + step], jobs))
+        for r in json.loads(_eirl.transfer_maps(setup_json, specs[i : i + step], jobs)):
+            for k, v in r.pop("seconds", {}).items():
+                phases[k] = phases.get(k, 0.0) + v
+            reports.append(r)
         if progress is not None:
             progress(len(reports))
     t_maps = time.perf_counter() - t0 - t_learn
@@ -286,7 +294,9 @@ def transfer(
         "operator_reward": setup["operator"],
         "eirl_version": eirl.__version__,
     }
-    timings = {"learn_s": t_learn, "maps_s": t_maps, "total_s": time.perf_counter() - t0}
+    timings: dict[str, Any] = {"learn_s": t_learn, "maps_s": t_maps, "total_s": time.perf_counter() - t0,
+                               "threads": jobs or os.cpu_count() or 1,
+                               "phases_thread_s": dict(sorted(phases.items(), key=lambda kv: -kv[1]))}  # fmt: skip
     result = TransferResult(settings, src, [MapResult.from_dict(r) for r in reports], summary, timings)
     return result
 
@@ -506,7 +516,10 @@ def blocks(res: TransferResult, figures: dict[str, str]) -> list[Any]:
                 "A* returns one of many equally short paths by tie-breaking; its spread over the 24 move orders "
                 "is the fair reference (`astar_orders`), the paper's right-first order RDLU one of them.",
                 "EIRL at the paper's fixed γ = 0.9 is shown beside the time-scaled rule of ARCHITECTURE.md.",
-                f"Timings: learning {res.timings.get('learn_s', 0):.1f} s, maps {res.timings.get('maps_s', 0):.1f} s.",
+                f"Timings (also in `timings.json`, not in `results.json`): learning {res.timings.get('learn_s', 0):.1f} s, "
+                f"maps {res.timings.get('maps_s', 0):.1f} s wall; summed over threads: "
+                + ", ".join(f"{k} {v:.1f} s" for k, v in res.timings.get("phases_thread_s", {}).items())
+                + ".",
             ],
         ),
     ]
@@ -520,6 +533,7 @@ def write(folder: Path, res: TransferResult) -> None:
     figures = _figures(folder, res)
     bl = blocks(res, figures)
     stages.write_atomic(folder / "results.json", res.to_json())
+    stages.write_atomic(folder / "timings.json", json.dumps(res.timings, indent=1) + "\n")
     stages.write_atomic(folder / "report.md", to_markdown(bl))
     stages.write_atomic(folder / "report.html", to_html(bl, folder, title="EIRL transfer benchmark"))
 

@@ -720,6 +720,9 @@ pub struct MapReport {
     pub methods: BTreeMap<String, MethodReport>,
     /// The channel sweep's rewards on this map (value iteration), by channel name.
     pub channels: BTreeMap<String, MethodReport>,
+    /// Wall time per phase (not part of the results: it differs between runs).
+    #[serde(default)]
+    pub seconds: BTreeMap<String, f64>,
 }
 
 /// The wind-free greedy path of a deterministic policy: until a terminal cell, the step limit,
@@ -754,9 +757,18 @@ struct MapCtx {
     v_star: f64,
     v_uniform: f64,
     risk: Vec<f64>,
+    seconds: std::cell::RefCell<BTreeMap<String, f64>>,
 }
 
 impl MapCtx {
+    /// Runs `f`, adding its wall time to `phase`.
+    fn time<T>(&self, phase: &str, f: impl FnOnce() -> T) -> T {
+        let t0 = std::time::Instant::now();
+        let out = f();
+        *self.seconds.borrow_mut().entry(phase.to_owned()).or_insert(0.0) += t0.elapsed().as_secs_f64();
+        out
+    }
+
     /// `V^π(start)` under the operators' (scaled) reward.
     fn value(&self, policy: Policy<'_>) -> Result<f64> {
         let d = discounted_occupancy(&self.calm, policy, self.planning.gamma)?;
@@ -780,12 +792,12 @@ impl MapCtx {
         let map = self.calm.map();
         let reached = path.last().is_some_and(|&s| map.goals().contains(&s));
         let risk: f64 = path.iter().map(|&s| self.risk[s]).sum();
-        let v = self.value(Policy::Deterministic(policy))?;
+        let v = self.time("evd", || self.value(Policy::Deterministic(policy)))?;
         let evd = self.v_star - v;
         let span = self.v_star - self.v_uniform;
         let mut winds = BTreeMap::new();
         for (key, w) in &self.winds {
-            let ev = evaluate_exact(w, policy)?;
+            let ev = self.time("wind_evaluation", || evaluate_exact(w, policy))?;
             winds.insert(
                 key.clone(),
                 WindReport {
@@ -908,6 +920,7 @@ fn spread(labels: Vec<String>, members: &[MethodReport], with_values: bool) -> S
 /// [`Error::NoDemonstrations`] for a map whose goal cannot be reached; solver errors.
 pub fn evaluate_map(spec: &str, setup: &MapSetup) -> Result<MapReport> {
     setup.check()?;
+    let t_setup = std::time::Instant::now();
     let map = load_map_spec(spec)?;
     let shortest = bfs_distance(&map)
         .ok_or(Error::NoDemonstrations { why: "the target map's goal cannot be reached" })?;
@@ -936,13 +949,15 @@ pub fn evaluate_map(spec: &str, setup: &MapSetup) -> Result<MapReport> {
         v_uniform: 0.0,
         risk: map.risk_values(),
         truth,
+        seconds: std::cell::RefCell::new(BTreeMap::new()),
     };
     ctx.v_uniform = ctx.value(Policy::Stochastic(&uniform))?;
+    ctx.seconds.borrow_mut().insert("setup".into(), t_setup.elapsed().as_secs_f64());
     let keep = setup.paths;
     let mut methods = BTreeMap::new();
     let plan_learned = |r: &LearnedReward, p: Planning| -> Result<Vec<u8>> {
         let raw = r.state_reward(&map)?;
-        vi_policy(&ctx.calm, &scaled_reward(&map, &raw, p.scale), p.gamma)
+        ctx.time("value_iteration", || vi_policy(&ctx.calm, &scaled_reward(&map, &raw, p.scale), p.gamma))
     };
     // EIRL, model-based, under the rule and at the paper's fixed γ.
     methods.insert("eirl".into(), ctx.report(&plan_learned(eirl, planning)?, keep)?);
@@ -950,8 +965,9 @@ pub fn evaluate_map(spec: &str, setup: &MapSetup) -> Result<MapReport> {
     methods.insert("eirl_fixed_gamma".into(), ctx.report(&plan_learned(eirl, fixed)?, keep)?);
     // EIRL with the paper's Q-learning (no λ: nobody demonstrated here).
     let r_eirl = scaled_reward(&map, &eirl.state_reward(&map)?, planning.scale);
-    let q =
-        q_learning(&ctx.calm, Reward::PerState(&r_eirl), &q_params(planning.gamma, setup.episodes, 0), None)?;
+    let q = ctx.time("q_learning", || {
+        q_learning(&ctx.calm, Reward::PerState(&r_eirl), &q_params(planning.gamma, setup.episodes, 0), None)
+    })?;
     methods.insert("eirl_q".into(), ctx.report(&q.policy(), keep)?);
     for name in ["risk_neutral", "onehot"] {
         if let Some(r) = setup.reward(name) {
@@ -962,15 +978,18 @@ pub fn evaluate_map(spec: &str, setup: &MapSetup) -> Result<MapReport> {
     // Shaped: (100, −10, −1), the step reward scaled by the same rule.
     let shaped_schedule = RewardSchedule::SHAPED;
     let shaped_r = scaled_reward(&map, &shaped_schedule.state_rewards(&map), planning.scale);
-    methods.insert("shaped_vi".into(), ctx.report(&vi_policy(&ctx.calm, &shaped_r, planning.gamma)?, keep)?);
+    let shaped_vi = ctx.time("value_iteration", || vi_policy(&ctx.calm, &shaped_r, planning.gamma))?;
+    methods.insert("shaped_vi".into(), ctx.report(&shaped_vi, keep)?);
     let mut seeds = Vec::with_capacity(setup.shaped_seeds);
     for seed in 0..setup.shaped_seeds as u64 {
-        let q = q_learning(
-            &ctx.calm,
-            Reward::PerState(&shaped_r),
-            &q_params(planning.gamma, setup.episodes, seed),
-            None,
-        )?;
+        let q = ctx.time("q_learning", || {
+            q_learning(
+                &ctx.calm,
+                Reward::PerState(&shaped_r),
+                &q_params(planning.gamma, setup.episodes, seed),
+                None,
+            )
+        })?;
         seeds.push(ctx.report(&q.policy(), keep && seed == 0)?);
     }
     let labels = (0..setup.shaped_seeds).map(|s| s.to_string()).collect();
@@ -984,7 +1003,7 @@ pub fn evaluate_map(spec: &str, setup: &MapSetup) -> Result<MapReport> {
     let map_risk = |path: &[usize]| -> f64 { path.iter().map(|&s| ctx.risk[s]).sum() };
     for order in all_orders() {
         let opts = AstarOptions { order, ..Default::default() };
-        let path = astar_with(&map, map.start(), &opts)?;
+        let path = ctx.time("astar", || astar_with(&map, map.start(), &opts))?;
         let risk = map_risk(&path);
         labels.push(order_name(&order));
         order_reports.push(MethodReport {
@@ -1005,7 +1024,8 @@ pub fn evaluate_map(spec: &str, setup: &MapSetup) -> Result<MapReport> {
     let paper_opts = AstarOptions { order: paper, ..Default::default() };
     let paper_path = astar_with(&map, map.start(), &paper_opts)?;
     let steps = paper_path.len() - 1;
-    let mut astar = ctx.report_path(&astar_policy_with(&map, &paper_opts), paper_path, steps, keep)?;
+    let astar_policy = ctx.time("astar", || astar_policy_with(&map, &paper_opts));
+    let mut astar = ctx.report_path(&astar_policy, paper_path, steps, keep)?;
     astar.orders = Some(spread(labels, &order_reports, false));
     methods.insert("astar".into(), astar);
     // The channel sweep: each channel's reward by value iteration.
@@ -1023,6 +1043,7 @@ pub fn evaluate_map(spec: &str, setup: &MapSetup) -> Result<MapReport> {
         v_uniform: ctx.v_uniform,
         methods,
         channels,
+        seconds: ctx.seconds.take(),
     })
 }
 
