@@ -167,7 +167,10 @@ def test_out_is_replaced_whole_and_failures_leave_nothing(tmp_path: Path) -> Non
     assert main(["demo", "--out", str(out), "--quiet", "--demos", str(bad)]) == 2
     assert (out / "stale.txt").read_text() == "old"  # the old folder is untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.mcap", "out"]
-    run_demo(out, "--channel", "perfect", "--rollouts", "500", "--episodes", "20000")
+    # A folder holding a file EIRL did not write is replaced only with --force.
+    assert main(["demo", "--out", str(out), "--quiet", "--channel", "perfect"]) == 2
+    assert (out / "stale.txt").read_text() == "old"
+    run_demo(out, "--channel", "perfect", "--rollouts", "500", "--episodes", "20000", "--force")
     assert not (out / "stale.txt").exists() and (out / "results.json").is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.mcap", "out"]
 

@@ -63,7 +63,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except EirlError as e:
         print(f"eirl {args.command}: error: {e}", file=sys.stderr)
         return 2
-    except (OSError, ValueError) as e:
+    except (OSError, ValueError, ImportError, MemoryError, OverflowError) as e:
         print(f"eirl {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

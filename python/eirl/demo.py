@@ -87,7 +87,7 @@ def add_parser(sub: Any) -> None:
     """Registers ``eirl demo``."""
     p = sub.add_parser("demo", help="run the whole pipeline on the built-in 8x8 map", description=__doc__,
                        formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
-    p.add_argument("--out", type=Path, default=Path("eirl-out"), help="output folder (default: eirl-out)")
+    stages.add_out_args(p, "eirl-out")
     p.add_argument("--bonn", type=Path, help="Bonn EEG folder for the decoder channel (default: $EIRL_BONN_DIR)")
     p.add_argument("--wind", type=float, default=DEFAULTS["wind"], help="wind probability of the trials (0.1)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random step (default 0)")
@@ -543,9 +543,10 @@ def write_outputs(out_dir: Path, results: dict[str, Any], objs: dict[str, Any], 
 
 def run(args: argparse.Namespace) -> int:
     """Runs the demo: the pipeline, then the output folder, atomically."""
+    stages.check_out_dir(args.out, args.force)
     log = Progress(args.quiet)
     results, objs = pipeline(args, log)
-    with stages.atomic_dir(args.out) as tmp:
+    with stages.atomic_dir(args.out, args.force) as tmp:
         write_outputs(tmp, results, objs, args.seed, log)
     from .report import summary_lines
 

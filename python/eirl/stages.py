@@ -120,28 +120,103 @@ def write_atomic(path: Path, data: str | bytes) -> None:
         raise
 
 
+#: The marker file ``atomic_dir`` puts in every folder it writes: JSON naming every path (relative,
+#: ``/``-separated) the folder held when it was written. A folder is replaced only when it holds
+#: nothing but what its marker lists (or when it is empty), unless the caller passes ``force``.
+MARKER = ".eirl-output"
+
+
+class OutputExistsError(FileExistsError):
+    """``--out`` names something EIRL will not replace (a file, the current folder, or a folder
+    holding anything it did not write). A one-line message naming it and what to do."""
+
+
+def _tree(folder: Path) -> list[str]:
+    """Every path under ``folder`` (files and folders, relative, ``/``-separated), sorted."""
+    out = []
+    for root, dirs, files in os.walk(folder):
+        rel = Path(root).relative_to(folder)
+        out.extend((rel / name).as_posix() for name in dirs + files)
+    return sorted(out)
+
+
+def _written_by_eirl(folder: Path) -> bool:
+    """Whether ``folder`` holds only what the marker of its last :func:`atomic_dir` lists."""
+    try:
+        listed = json.loads((folder / MARKER).read_text(encoding="utf-8"))["paths"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    return isinstance(listed, list) and set(_tree(folder)) <= set(listed) | {MARKER}
+
+
+def check_out_dir(out: Path, force: bool = False) -> Path:
+    """Checks, before any work, that :func:`atomic_dir` may write the output folder ``out``;
+    returns it as an absolute path (so ``.`` and ``..`` are named). Raises
+    :class:`OutputExistsError` when ``out`` is a file, the current folder or one above it, or a
+    folder that holds anything EIRL did not write there (a user's file) and ``force`` is false."""
+    out = Path(os.path.abspath(out))
+    if out.exists() or out.is_symlink():
+        if not out.is_dir() or out.is_symlink():
+            raise OutputExistsError(f"output {out} exists and is not a folder: choose another --out")
+        if Path.cwd().resolve().is_relative_to(out.resolve()):
+            raise OutputExistsError(
+                f"output folder {out} is the current folder or holds it: choose another --out"
+            )
+        if not force and any(out.iterdir()) and not _written_by_eirl(out):
+            raise OutputExistsError(
+                f"output folder {out} already holds files EIRL did not write: "
+                "pass --force to replace it, or choose another --out"
+            )
+    return out
+
+
 @contextmanager
-def atomic_dir(out: Path) -> Iterator[Path]:
-    """A fresh folder next to ``out`` to build in; renamed onto ``out`` when the block succeeds,
-    removed when it fails, so that ``out`` holds either its old content or the whole new one."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise FileExistsError(f"output {out} exists and is not a folder")
+def atomic_dir(out: Path, force: bool = False) -> Iterator[Path]:
+    """The one way EIRL writes an output folder (``eirl demo``, ``irl``, ``train-decoder``, ...).
+
+    Yields a fresh folder next to ``out`` to build in. When the block succeeds, a marker
+    (:data:`MARKER`, listing what was written) is added and the folder renamed onto ``out``;
+    when the block fails (any exception, Ctrl-C included) it is removed and ``out`` is untouched.
+    An existing ``out`` is replaced only if it is empty or holds nothing but what EIRL wrote
+    there (its marker says so), or if ``force`` is true; otherwise :class:`OutputExistsError` is
+    raised before the block runs (see :func:`check_out_dir`, which commands call first so that a
+    refusal comes before any work). Nothing is left beside ``out`` in either case."""
+    out = check_out_dir(out, force)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    old: Path | None = None
     try:
         yield tmp
+        (tmp / MARKER).write_text(json.dumps({"written_by": "eirl", "paths": _tree(tmp)}) + "\n")
         os.chmod(tmp, 0o755)
+        check_out_dir(out, force)  # again: the block may have run for hours
         if out.exists():
             old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".old"))
             os.replace(out, old / "previous")
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
+            try:
+                os.replace(tmp, out)
+            except BaseException:
+                os.replace(old / "previous", out)
+                raise
         else:
             os.replace(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    finally:
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def add_out_args(p: argparse.ArgumentParser, default: str | None, what: str = "output folder") -> None:
+    """``--out DIR`` and ``--force`` for a command writing its output with :func:`atomic_dir`."""
+    if default is None:
+        p.add_argument("--out", type=Path, required=True, help=what)
+    else:
+        p.add_argument("--out", type=Path, default=Path(default), help=f"{what} (default {default})")
+    p.add_argument(
+        "--force", action="store_true", help="replace --out even if it holds files EIRL did not write"
+    )
 
 
 # ---- planning --------------------------------------------------------------------------------
@@ -342,7 +417,7 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("irl", help="learn reward weights from demonstrations (MCAP)", description=__doc__)
     p.add_argument("demos", type=Path, help="demonstration set (MCAP, from eirl record or eirl demo)")
     _map_arg(p)
-    p.add_argument("--out", type=Path, default=Path("eirl-irl"), help="output folder (default eirl-irl)")
+    add_out_args(p, "eirl-irl")
     p.add_argument("--method", choices=("max-margin", "projection"), default="max-margin")
     p.add_argument("--gamma", type=float, default=0.9)
     p.add_argument("--epsilon", type=float, default=1e-3, help="stop when the margin t <= epsilon")
@@ -381,6 +456,7 @@ def _positive(name: str, value: int) -> None:
 
 def run_irl(args: argparse.Namespace) -> int:
     """``eirl irl``."""
+    check_out_dir(args.out, args.force)
     grid = load_map(args.map)
     world = eirl.GridWorld(grid)
     _positive("max-iter", args.max_iter)
@@ -411,7 +487,7 @@ def run_irl(args: argparse.Namespace) -> int:
         "```",
         "",
     ]
-    with atomic_dir(args.out) as tmp:
+    with atomic_dir(args.out, args.force) as tmp:
         write_atomic(tmp / "weights.json", json.dumps(rec, indent=1) + "\n")
         write_atomic(tmp / "report.md", "\n".join(lines))
     print("\n".join(lines[2:4]))

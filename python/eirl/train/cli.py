@@ -93,6 +93,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument(
+        "--force", action="store_true", help="replace --out even if it holds files EIRL did not write"
+    )
     p.set_defaults(func=train_decoder)
     return p
 
@@ -153,18 +156,88 @@ def _figure(results: dict[str, Any], task: str, path: Path) -> None:
     os.replace(tmp, path)
 
 
+#: What the `train` extra installs, by module name (a missing one is named in a one-line error).
+TRAIN_MODULES = ("torch", "safetensors", "tqdm", "matplotlib")
+
+
+def check_extra() -> None:
+    """Raises ``ImportError`` naming the ``train`` extra when one of its packages is missing."""
+    import importlib.util
+
+    missing = [m for m in TRAIN_MODULES if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ImportError(
+            f"needs the `train` extra ({', '.join(missing)} missing): "
+            "pip install 'eirl[train]'"
+        )
+
+
+def check_args(args: argparse.Namespace) -> None:
+    """Every option of ``train-decoder``, checked before any output exists (``ValueError``)."""
+
+    def at_least(name: str, value: int | None, low: int) -> None:
+        if value is not None and value < low:
+            raise ValueError(f"--{name} {value} must be at least {low}")
+
+    at_least("folds", args.folds, 2)
+    at_least("fold-limit", args.fold_limit, 1)
+    at_least("recordings-per-set", args.recordings_per_set, 1)
+    at_least("n", args.n, 1)
+    at_least("batch", args.batch, 1)
+    at_least("threads", args.threads, 1)
+    at_least("jobs", args.jobs, 1)
+    at_least("seed", args.seed, 0)
+    for name in ("epochs_dense", "epochs_admm", "epochs_retrain"):
+        at_least(name.replace("_", "-"), getattr(args, name), 0)
+    if args.n >= 256:
+        raise ValueError(f"--n {args.n} must be below the window length 256")
+    for name in ("lr", "rho"):
+        if not (getattr(args, name) > 0 and getattr(args, name) < float("inf")):
+            raise ValueError(f"--{name} {getattr(args, name)} must be a positive finite number")
+    if not (args.rho_growth >= 1.0 and args.rho_growth < float("inf")):
+        raise ValueError(f"--rho-growth {args.rho_growth} must be a finite number >= 1")
+    if not args.rates or any(not 0.0 <= r < 1.0 for r in args.rates):
+        raise ValueError(f"--rates {args.rates} must be pruning rates in [0, 1)")
+    protocols = [s for s in args.protocols.split(",") if s]
+    if not protocols or any(p not in ("window", "segment") for p in protocols):
+        raise ValueError(f"--protocols {args.protocols!r}: give a comma list of window, segment")
+    if args.export_rate != "none":
+        try:
+            rate = float(args.export_rate)
+        except ValueError:
+            rate = float("nan")
+        if not 0.0 <= rate < 1.0:
+            raise ValueError(f"--export-rate {args.export_rate!r} must be a pruning rate in [0, 1) or 'none'")
+    holdout = args.export_holdout_fold
+    if holdout is not None and not 0 <= holdout < args.folds:
+        raise ValueError(f"export holdout fold {holdout} is outside 0..{args.folds - 1}")
+
+
 def train_decoder(args: argparse.Namespace) -> int:
-    """Runs the command; returns the exit status."""
+    """Runs the command; returns the exit status. Every option is checked and the `train` extra
+    looked for before anything is written; the output folder is built whole or not at all
+    (:func:`eirl.stages.atomic_dir`)."""
+    from ..stages import atomic_dir, check_out_dir
+
+    check_args(args)
+    check_extra()
+    check_out_dir(Path(args.out), args.force)
+    from .bonn import load_task
+
+    data = load_task(args.data, args.task, args.recordings_per_set)
+    with atomic_dir(Path(args.out), args.force) as out:
+        return _train(args, data, out)
+
+
+def _train(args: argparse.Namespace, data: Any, out: Path) -> int:
     import numpy as np
     import torch
 
-    from .bonn import load_task
     from .export import export
     from .folds import folds
     from .sweep import TrainParams, cross_validate_all, evaluate, prune, train_dense
 
     torch.set_num_threads(args.threads)
-    out = Path(args.out)
     params = TrainParams(
         epochs_dense=args.epochs_dense,
         epochs_admm=args.epochs_admm,
@@ -185,15 +258,8 @@ def train_decoder(args: argparse.Namespace) -> int:
     params.check()
     export_rate = None if args.export_rate == "none" else float(args.export_rate)
     holdout = args.export_holdout_fold
-    if holdout is not None and not 0 <= holdout < args.folds:
-        raise ValueError(f"export holdout fold {holdout} is outside 0..{args.folds - 1}")
-    data = load_task(args.data, args.task, args.recordings_per_set)
-    out.mkdir(parents=True, exist_ok=True)
     started = time.time()
     protocols = [s for s in args.protocols.split(",") if s]
-    for protocol in protocols:
-        if protocol not in ("window", "segment"):
-            raise ValueError(f"unknown protocol {protocol!r}; expected window or segment")
     results = cross_validate_all(
         data.windows,
         data.labels,
