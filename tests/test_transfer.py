@@ -134,3 +134,23 @@ def test_demonstrations_from_a_file_are_the_source(tmp_path: Path) -> None:
     res = eirl.transfer(["random:8:0.8:400"], demos=demos, **dict(FAST, channels=[]))
     eirl_r = res.source["rewards"][0]
     assert eirl_r["channel"] == "file" and eirl_r["experts"] == 3 and eirl_r["rule"] == "strict"
+
+
+def test_cli_never_replaces_a_folder_holding_user_files(tmp_path: Path) -> None:
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("x")
+    r = cli("--maps", "random:8:0.8:1", "--no-channels", "--episodes", "500", "--shaped-seeds", "1", "--out", "mine",
+            "--quiet", cwd=tmp_path)  # fmt: skip
+    assert r.returncode == 2 and "--force" in r.stderr, r.stderr
+    assert (tmp_path / "mine" / "notes.txt").read_text() == "x"
+
+
+def test_the_python_example_of_the_docs_runs(capsys: pytest.CaptureFixture[str]) -> None:
+    import re
+
+    docs = Path(__file__).resolve().parents[1] / "docs" / "transfer.md"
+    blocks = re.findall(r"```python\n(.*?)```", docs.read_text(encoding="utf-8"), flags=re.S)
+    assert blocks
+    for code in blocks:
+        exec(compile(code, str(docs), "exec"), {})
+    assert "risk_vs_astar" in capsys.readouterr().out

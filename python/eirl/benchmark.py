@@ -39,6 +39,9 @@ DEFAULT_MAPS = ("random:16:0.8:100-119", "random:32:0.8:100-119", "random:64:0.8
 DEFAULT_WINDS = (0.0, 0.1, 0.2, 0.3)
 #: Channel accuracies of the sweep besides the shipped decoder (1 and 5 votes).
 SWEEP_ACCURACIES = (1.0, 0.9, 0.6, 0.4)
+#: Planning rules on a target map (ARCHITECTURE.md): the default, the paper's fixed γ, and the
+#: ablation that scales the discount alone.
+HORIZONS = ("time_scaled", "fixed", "discount_only")
 #: Method names, in report order, with their labels.
 LABELS: dict[str, str] = {
     "eirl": "EIRL (VI, time-scaled)",
@@ -237,8 +240,8 @@ def transfer(
     ``[]`` skips it); ``horizon``: ``time_scaled`` (default, the rule of ARCHITECTURE.md) or
     ``fixed`` (the paper's γ = 0.9 everywhere); ``jobs``: threads over maps (0: all cores; the
     numbers do not depend on it)."""
-    if horizon not in ("time_scaled", "fixed"):
-        raise ValueError(f"unknown horizon {horizon!r}: use time_scaled or fixed")
+    if horizon not in HORIZONS:
+        raise ValueError(f"unknown horizon {horizon!r}: use one of {', '.join(HORIZONS)}")
     if method not in ("max-margin", "projection"):
         raise ValueError(f"unknown reward method {method!r}: use max-margin or projection")
     for name, v, lo in (("shaped_seeds", shaped_seeds, 1), ("episodes", episodes, 1), ("jobs", jobs, 0), ("chunk", chunk, 1)):
@@ -551,15 +554,16 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--demos", type=Path, help="learn from this demonstration set (MCAP) on --source-map")
     p.add_argument("--source-map", default="8x8", help="the map the demonstrations are on (default 8x8)")
     p.add_argument("--method", choices=("max-margin", "projection"), default="max-margin", help="reward method")
-    p.add_argument("--horizon", choices=("time_scaled", "fixed"), default="time_scaled",
-                   help="planning rule on a target map (default time_scaled; fixed: the paper's γ = 0.9)")  # fmt: skip
+    p.add_argument("--horizon", choices=HORIZONS, default="time_scaled",
+                   help="planning rule on a target map (default time_scaled; fixed: the paper's γ = 0.9; "
+                        "discount_only: the ablation)")  # fmt: skip
     p.add_argument("--decoder", type=Path, help="decoder model for the channel sweep (default: the shipped one)")
     p.add_argument("--no-channels", action="store_true", help="skip the decoding-accuracy sweep")
     p.add_argument("--shaped-seeds", type=int, default=5, help="seeds of shaped Q-learning (default 5)")
     p.add_argument("--episodes", type=int, default=60_000, help="Q-learning episodes (default 60,000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the operators and the learning (default 0)")
     p.add_argument("--jobs", type=int, default=0, help="threads over maps (default: all cores; same numbers)")
-    p.add_argument("--out", type=Path, default=Path("eirl-transfer"), help="output folder (default eirl-transfer)")
+    stages.add_out_args(p, "eirl-transfer")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 
@@ -578,6 +582,7 @@ def run(args: argparse.Namespace) -> int:
     if any(w >= 1.0 for w in args.winds):
         raise ValueError(f"--winds {args.winds}: a wind must be below 1")
     specs = expand_maps(args.maps)
+    stages.check_out_dir(args.out, args.force)  # before the long run, not after
     source = stages.load_map(args.source_map)
     demos = stages.load_demos(args.demos, eirl.GridWorld(source)) if args.demos is not None else None
     decoder = None
@@ -601,7 +606,7 @@ def run(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         progress=bar,
     )
-    with stages.atomic_dir(args.out) as tmp:
+    with stages.atomic_dir(args.out, args.force) as tmp:
         write(tmp, res)
     for line in claims(res):
         print(line.replace("**", ""))

@@ -67,6 +67,8 @@ pub enum Horizon {
     TimeScaled,
     /// `γ = γ₀`, rewards as learned (the paper).
     Fixed,
+    /// `γ = γ₀^{L₀/L}`, rewards as learned: the ablation that scales the discount alone.
+    DiscountOnly,
 }
 
 /// The discount and non-terminal reward scale on a target map.
@@ -92,6 +94,10 @@ impl Horizon {
     pub fn planning(self, gamma0: f64, source_length: usize, target_length: usize) -> Planning {
         match self {
             Horizon::Fixed => Planning { gamma: gamma0, scale: 1.0 },
+            Horizon::DiscountOnly => {
+                let ratio = source_length.max(1) as f64 / target_length.max(1) as f64;
+                Planning { gamma: gamma0.powf(ratio), scale: 1.0 }
+            }
             Horizon::TimeScaled => {
                 let ratio = source_length.max(1) as f64 / target_length.max(1) as f64;
                 Planning { gamma: gamma0.powf(ratio), scale: ratio }
