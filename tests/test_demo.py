@@ -24,7 +24,7 @@ SHIPPED = sorted(ROOT.glob("models/*/decoder.safetensors"))
 # identity: the pipeline is exercised end to end with a channel that lets the operators succeed.
 # The shipped decoder's own matrix is tried in `test_confusion_channel_with_the_shipped_decoder`.
 MODEL = FIXTURE_MODEL
-METHODS = ("experts", "eirl_lam0", "eirl_lam0.5", "eirl_lam1", "q_learning", "astar")
+METHODS = ("experts", "eirl_lam0", "eirl_lam0.5", "eirl_lam1", "q_learning", "astar", "risk_neutral")
 WINDS = ("0", "0.1", "0.2", "0.3")
 FILES = ("results.json", "report.md", "report.html", "paths.png", "wind.png", "demonstrations.mcap", "qualified.mcap")
 
@@ -349,3 +349,23 @@ def test_confusion_channel_with_the_shipped_decoder(tmp_path: Path, capsys: pyte
     else:
         assert status == 2 and "too noisy" in err and len(err.strip().splitlines()) == 1
         assert not out.exists()
+
+
+def test_table3_puts_the_demo_map_in_context(tmp_path: Path) -> None:
+    """The A* spread over the 24 orders, shaped Q-learning over seeds and the risk-neutral control
+    are in results.json and in the report, so tie-breaking is not mistaken for a finding."""
+    results = run_demo(tmp_path / "out", "--channel", "perfect")
+    ctx = results["context"]
+    a = ctx["astar_orders"]
+    assert len(a["runs"]) == 24 and a["min"] <= a["mean"] <= a["max"]
+    grid = eirl.GridMap.builtin("8x8")
+    assert {r["risk"] for r in a["runs"]} <= {eirl.path_risk(grid, p) for p in eirl.enumerate_shortest_paths(grid)}
+    assert ctx["shortest_paths"] == 107
+    assert len(ctx["shaped_q_seeds"]["runs"]) == 5
+    rn = results["methods"]["risk_neutral"]
+    assert rn["settings"]["lam"] == 0.5
+    # The control could have come out as safe as the headline; it does not.
+    assert rn["greedy"]["risk"] > results["methods"][results["headline"]]["greedy"]["risk"]
+    report = (tmp_path / "out" / "report.md").read_text(encoding="utf-8")
+    assert "A*, all 24 move orders" in report and "Risk-neutral control" in report
+    assert "What this map does not show" in report

@@ -72,7 +72,10 @@ LABELS: dict[str, str] = {
     "eirl_lam1": "EIRL (λ = 1)",
     "q_learning": "Q-learning (shaped)",
     "astar": "A*",
+    "risk_neutral": "Risk-neutral control (EIRL λ = 0.5)",
 }
+#: Seeds of shaped Q-learning's spread on the demo map (seed, seed + 1, …).
+SHAPED_SEEDS = 5
 #: Where the shipped decoder is looked for (first found wins), after ``--decoder`` and
 #: ``EIRL_DECODER``: ``models/*/decoder.safetensors`` under the working folder and the checkout.
 MODEL_GLOB = "models/*/decoder.safetensors"
@@ -473,6 +476,10 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
     method_settings["q_learning"] = {"kind": "Q-learning on the shaped reward", "reward": stages.SHAPED, "q_learning": qs}
     policies["astar"] = stages.plan_astar(grid)
     method_settings["astar"] = {"kind": "A*: Manhattan heuristic, holes as walls, unit cost, order LDRU, closed loop"}
+    log("risk-neutral control: the same pipeline with operators whose risk penalty is 0")
+    neutral, neutral_info = risk_neutral_control(world, args, bonn, decoder_path, log)
+    policies["risk_neutral"] = neutral
+    method_settings["risk_neutral"] = neutral_info
 
     log(f"evaluating {len(policies)} policies under wind {', '.join(f'{w:g}' for w in DEFAULTS['winds'])} "
         f"(exact and {args.rollouts} rollouts)")  # fmt: skip
@@ -490,9 +497,85 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
             },
         }
     results["methods"] = methods
+    log(f"the map in context: A* over the 24 move orders, shaped Q-learning over {SHAPED_SEEDS} seeds")
+    results["context"] = map_context(grid, qs)
     results["headline"] = eirl_key(DEFAULTS["headline_lambda"])
     results["decoder_cv"] = decoder_cv(decoder_path)
     return results, {"grid": grid, "world": world, "demos": demos, "qualified": qualified, "policies": policies}
+
+
+def risk_neutral_control(
+    world: eirl.GridWorld, args: argparse.Namespace, bonn: Path | None, decoder_path: Path | None, log: Progress
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """The control that could contradict the headline: the whole pipeline (same channel, seed,
+    qualification, apprenticeship, EIRL at the headline λ) with operators whose risk penalty is 0.
+    With demonstrations from a file there is no channel to reuse: the perfect channel is used."""
+    grid = world.map
+    if args.demos is not None:
+        channel, info = "perfect", {"kind": "perfect", "votes": 1}
+    else:
+        channel, info = build_channel(args.channel, bonn, decoder_path, args.seed, log, args.votes)
+    demos = eirl.simulate_operators(
+        world,
+        operators=DEFAULTS["operators"],
+        trials=DEFAULTS["trials"],
+        channel=channel,
+        seed=args.seed,
+        temperature=DEFAULTS["temperature"],
+        risk_penalty=0.0,
+        wind=args.wind,
+        windy_trials=DEFAULTS["windy_trials"],
+        class_map=info.get("decoder", {}).get("class_to_action") if info["kind"] == "confusion" else None,
+        votes=args.votes,
+    )
+    qualified, rule, learn_world = qualify(world, demos)
+    ap = DEFAULTS["apprenticeship"]
+    learned = stages.learn_reward(learn_world, qualified, ap["method"], ap["gamma"], ap["epsilon"], ap["max_iter"])
+    lam = DEFAULTS["headline_lambda"]
+    policy = stages.plan_eirl(grid, np.asarray(learned["state_reward"]), stages.q_settings(args.episodes, args.seed), qualified, lam)
+    summary = demos_summary(grid, demos)
+    return policy, {
+        "kind": "control: EIRL Q-learning, the whole pipeline with operators of risk penalty 0",
+        "lam": lam,
+        "channel": info["kind"],
+        "trajectories": summary["trajectories"],
+        "mean_demo_risk": summary["mean_risk"],
+        "qualified": len(qualified),
+        "rule": rule["rule"],
+        "w": learned["w"],
+    }
+
+
+def map_context(grid: eirl.GridMap, qs: dict[str, Any]) -> dict[str, Any]:
+    """What tie-breaking alone does on this map: A*'s path risk over all 24 move orders, shaped
+    Q-learning's over :data:`SHAPED_SEEDS` seeds, and the number of shortest paths."""
+    from itertools import permutations
+
+    orders = ["".join(p) for p in permutations("LDRU")]
+    astar = []
+    for o in orders:
+        path = eirl.astar(grid, order=o)
+        astar.append({"order": o, "steps": len(path) - 1, "risk": eirl.path_risk(grid, path)})
+    world = eirl.GridWorld(grid)
+    shaped = []
+    for k in range(SHAPED_SEEDS):
+        settings = dict(qs, seed=int(qs["seed"]) + k)
+        path = stages.greedy_path(world, stages.plan_shaped(grid, settings))
+        reached = path[-1] in grid.goals
+        shaped.append({"seed": settings["seed"], "steps": len(path) - 1, "reached_goal": reached,
+                       "risk": eirl.path_risk(grid, path)})  # fmt: skip
+
+    def spread(rows: list[dict[str, Any]]) -> dict[str, Any]:
+        risks = [r["risk"] for r in rows if r.get("reached_goal", True)]
+        if not risks:
+            return {"runs": rows, "min": None, "mean": None, "max": None}
+        return {"runs": rows, "min": min(risks), "mean": float(np.mean(risks)), "max": max(risks)}
+
+    return {
+        "shortest_paths": int(eirl.count_shortest_paths(grid)),
+        "astar_orders": spread(astar),
+        "shaped_q_seeds": spread(shaped),
+    }
 
 
 def decoder_cv(decoder_path: Path | None) -> dict[str, Any] | None:

@@ -168,6 +168,10 @@ def claims(results: dict[str, Any]) -> list[str]:
         if not q["reached_goal"]:
             out.append(f"Q-learning's greedy path does not reach the goal; {m['label']} is not compared with it.")
             continue
+        if key == "eirl_lam1":
+            out.append(f"{m['label']}: λ = 1 follows the experts wherever they went, so it copies them by construction "
+                       "and is no evidence of a learned reward.")  # fmt: skip
+            continue
         red = m["risk_reduction_vs_q_learning_pct"]["greedy"]
         verdict = "more than half" if red is not None and red > 50 else "not more than half"
         out.append(
@@ -175,6 +179,43 @@ def claims(results: dict[str, Any]) -> list[str]:
             f"{q['steps']} steps and R = {q['risk']:g} — a risk reduction of {pct(red)} ({verdict}); "
             f"{'the same' if g['steps'] == q['steps'] else 'a different'} path length; "
             f"{'equal to' if g['risk'] == ex['risk'] else 'different from'} the experts' R = {ex['risk']:g}."
+        )
+    out += context_claims(results)
+    return out
+
+
+def context_claims(results: dict[str, Any]) -> list[str]:
+    """What the demonstrated-map result does and does not show (method.md §11), from the run."""
+    ctx = results.get("context")
+    if not ctx:
+        return []
+    ms = results["methods"]
+    head = ms[results["headline"]]["greedy"]
+    a, q = ctx["astar_orders"], ctx["shaped_q_seeds"]
+    out = [
+        "What this map does not show: the simulated operators are risk-averse on the very risk-level features the "
+        "reward is fitted on, so EIRL matching the experts here checks that the reward learning recovers a known "
+        "preference; it is not evidence that EIRL is safer than the baselines. The test is transfer to maps nobody "
+        "demonstrated on: `eirl transfer` (docs/transfer.md).",
+        f"Tie-breaking: the map has {ctx['shortest_paths']} equally short paths; A* over the 24 move orders gives "
+        f"R = {a['min']:g} to {a['max']:g} (mean {a['mean']:.1f}), shaped Q-learning over {len(q['runs'])} seeds "
+        + ("reaches no goal" if q["mean"] is None else f"R = {q['min']:g} to {q['max']:g} (mean {q['mean']:.1f})")
+        + " — compare EIRL with these spreads, not with one order or seed.",
+    ]
+    rn = ms.get("risk_neutral")
+    if rn is not None:
+        g = rn["greedy"]
+        s = rn["settings"]
+        verdict = (
+            "does not reach the goal" if not g["reached_goal"]
+            else f"takes a path of R = {g['risk']:g}" + (
+                " — as safe as the headline, so this map cannot tell learning from set-up" if g["risk"] <= head["risk"]
+                else f", riskier than the headline's R = {head['risk']:g}: the safety comes from the operators' preference"
+            )
+        )  # fmt: skip
+        out.append(
+            f"Risk-neutral control (operators with risk penalty 0, whose demonstrations have mean R = "
+            f"{s['mean_demo_risk']:.1f}): the same pipeline {verdict}."
         )
     return out
 
@@ -195,6 +236,15 @@ def table3(results: dict[str, Any]) -> tuple[list[Block], list[Block]]:
             e = m["wind"][w]["exact"]
             row += [fmt(e["success_rate"]), fmt(e["hole_rate"]), fmt(e["mean_steps"], 2), fmt(e["mean_risk"], 2)]
         rows.append(row)
+    ctx = results.get("context")
+    if ctx:
+        for key, label in (("astar_orders", "A*, all 24 move orders"), ("shaped_q_seeds", "Q-learning (shaped), seeds")):
+            c = ctx[key]
+            if c["mean"] is None:
+                continue
+            steps = sorted({r["steps"] for r in c["runs"]})
+            rows.append([f"{label} ({len(c['runs'])} runs): min / mean / max", "/".join(map(str, steps)),
+                         f"{c['min']:g} / {c['mean']:.1f} / {c['max']:g}", "", ""] + [""] * (4 * len(winds)))  # fmt: skip
     exact = [("table", head, rows)]
     mc_rows = []
     mc_head = ["method", "wind", "rollouts", "seed", "success", "± se", "holes", "steps", "risk", "± se"]
