@@ -39,6 +39,7 @@ mod policy;
 mod q_learning;
 mod reward;
 mod shortest_paths;
+mod sparse;
 mod value_iteration;
 
 pub use astar::{
@@ -52,4 +53,6 @@ pub use policy::greedy_policy;
 pub use q_learning::{Behaviour, Epsilon, QLearning, QParams, q_learning};
 pub use reward::Reward;
 pub use shortest_paths::{bfs_distance, count_shortest_paths, enumerate_shortest_paths};
-pub use value_iteration::{ValueIteration, ViParams, value_iteration};
+pub use value_iteration::{
+    SweepOrder, ValueIteration, ViOptions, ViParams, ViSolver, value_iteration, value_iteration_with,
+};

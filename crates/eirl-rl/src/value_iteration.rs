@@ -3,12 +3,15 @@
 use crate::error::{Error, Result, ensure};
 use crate::policy::greedy_policy;
 use crate::reward::Reward;
-use eirl_gridworld::GridWorld;
+use crate::sparse::System;
+use eirl_gridworld::{Action, GridMap, GridWorld, Tile};
+use std::collections::VecDeque;
 
 /// Hyperparameters of [`value_iteration`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ViParams {
-    /// Discount `γ ∈ [0, 1]`. Default 0.9 (the paper's γ).
+    /// Discount `γ ∈ [0, 1]`. Default 0.9 (the paper's γ). `γ = 1` is accepted only when no
+    /// state on the ice pays a positive entry reward (see [`value_iteration`]).
     pub gamma: f64,
     /// Stop when the largest change of a value in one sweep is below `tol > 0`. Default 1e-10
     /// (our choice: far below any difference a greedy policy can see).
@@ -35,6 +38,53 @@ impl ViParams {
     }
 }
 
+/// The order in which a Bellman sweep visits the states. Every order has the same fixed point;
+/// the order only decides how many sweeps reach it and what each costs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SweepOrder {
+    /// State order, forwards and backwards on alternate sweeps (symmetric Gauss–Seidel): values
+    /// flow both ways across the map in two sweeps, and each sweep streams through the model in
+    /// memory order (the default).
+    #[default]
+    Alternating,
+    /// Outwards from the goals: states by increasing BFS distance to the nearest goal (4 moves,
+    /// holes as walls), then the states no goal can be reached from. Fewest sweeps on a world
+    /// whose values flow out of its goals, but each visits the model's rows out of memory order
+    /// (about 3× the cost per sweep at 256×256 in our measurements).
+    GoalDistance,
+    /// State order `0, 1, …, S − 1` (the solver before issue 10; kept as the reference).
+    State,
+}
+
+/// Options of [`value_iteration_with`] beyond [`ViParams`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ViOptions<'a> {
+    /// The Bellman sweep order. Default [`SweepOrder::Alternating`].
+    pub order: SweepOrder,
+    /// Initial values (a warm start, e.g. the previous solve of a nearby reward), one finite
+    /// value per state; terminal entries are ignored (held at 0). `None`: start from 0.
+    pub init: Option<&'a [f64]>,
+    /// How the fixed point is reached. Default [`ViSolver::PolicyIteration`].
+    pub solver: ViSolver,
+}
+
+/// How [`value_iteration_with`] reaches the fixed point; both end on the same stopping rule (a
+/// full Bellman sweep that changes no value by `tol` or more), so both return the same values to
+/// `tol`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ViSolver {
+    /// After each Bellman sweep whose greedy policy changed, the policy's values are solved for
+    /// (`(I − γP_π) v = r̄_π` by BiCGSTAB preconditioned with a Gauss–Seidel sweep outwards from the
+    /// goals, to `max(0.1 · tol, 0.5 · residual) · (1 − γ)`, the values to within that), so a
+    /// few policy improvements replace the hundreds of sweeps a slippery world needs at
+    /// `γ = 0.99`. Plain sweeps for `γ = 1` (the policy's system may be singular) and after a
+    /// failed solve.
+    #[default]
+    PolicyIteration,
+    /// Gauss–Seidel Bellman sweeps only.
+    Sweeps,
+}
+
 /// The outcome of [`value_iteration`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct ValueIteration {
@@ -44,23 +94,37 @@ pub struct ValueIteration {
     pub q: Vec<f64>,
     /// The greedy policy of `q` ([`greedy_policy`]: lowest action index among exact maxima).
     pub policy: Vec<u8>,
-    /// Sweeps run.
+    /// Sweeps run (each one backup of every live state, `4` rows each).
     pub iterations: usize,
     /// The largest value change of the last sweep.
     pub residual: f64,
+    /// Linear solves of a greedy policy's values ([`ViSolver::PolicyIteration`]; 0 for sweeps).
+    pub policy_solves: usize,
+    /// BiCGSTAB iterations over all those solves; each costs about one Bellman sweep (two
+    /// products with the policy's chain and two Gauss–Seidel sweeps over it, each a quarter of
+    /// a Bellman sweep's four rows per state).
+    pub linear_iterations: usize,
 }
 
-/// Solves `V(s) = max_a Σ_{s'} T[s, a, s'] · (r(s, s') + γ V(s'))` by in-place (Gauss–Seidel)
-/// sweeps over the sparse model, in state order.
+/// Solves `V(s) = max_a Σ_{s'} T[s, a, s'] · (r(s, s') + γ V(s'))` over the sparse model:
+/// Gauss–Seidel Bellman sweeps in alternating state order ([`SweepOrder::Alternating`]), each
+/// followed, when its greedy policy changed, by a linear solve of that policy's values
+/// ([`ViSolver::PolicyIteration`]).
 ///
 /// Terminal states are absorbing with reward 0, so `V = 0` there and they are not swept. The
-/// sweep stops once the largest change `max_s |V_new(s) − V_old(s)|` drops below `tol`; then
-/// `Q(s, a)` is computed once from the final `V`, and the policy is its greedy policy.
+/// iteration stops once a Bellman sweep changes no value by `tol` or more
+/// (`max_s |V_new(s) − V_old(s)| < tol`, the stopping rule of the plain state-order sweep it
+/// replaces, so the fixed point is the same to `tol`); then `Q(s, a)` is computed once from the
+/// final `V`, and the policy is its greedy policy.
+///
+/// `γ = 1` is accepted only when every non-terminal state's entry reward is `≤ 0`: then
+/// wandering never pays and the values stay bounded above; otherwise it is an
+/// [`Error::InvalidParameter`] saying so (a positive reward on the ice could be collected
+/// forever, and the iteration need not terminate).
 ///
 /// # Errors
-/// [`Error::InvalidParameter`] from [`ViParams::check`]; a bad per-state reward
-/// ([`Error::GridWorld`]); [`Error::NotConverged`] when `max_iter` sweeps end above `tol` (for
-/// example with `γ = 1` and a reward that pays for wandering forever).
+/// [`Error::InvalidParameter`] from [`ViParams::check`] or for `γ = 1` as above; a bad per-state
+/// reward ([`Error::GridWorld`]); [`Error::NotConverged`] when `max_iter` sweeps end above `tol`.
 ///
 /// # Examples
 /// ```
@@ -70,31 +134,186 @@ pub struct ValueIteration {
 /// let vi = value_iteration(&world, Reward::Schedule, &ViParams::default()).unwrap();
 /// // Six moves to the goal: V(start) = γ⁵ · 1.
 /// assert!((vi.values[0] - 0.9f64.powi(5)).abs() < 1e-9);
+/// assert!(vi.iterations < 5); // sweeps: the deterministic values flow in a few
 /// ```
 pub fn value_iteration(world: &GridWorld, reward: Reward<'_>, params: &ViParams) -> Result<ValueIteration> {
+    value_iteration_with(world, reward, params, &ViOptions::default())
+}
+
+/// Builds `A = I − γ P_π` over the live states in sweep order (`pos[s]` the position of `s`),
+/// with `b = r̄_π` (terminal next states pay their entry reward and hold value 0).
+fn policy_system(
+    world: &GridWorld,
+    r: &[f64],
+    policy: &[u8],
+    live: &[u32],
+    pos: &[u32],
+    gamma: f64,
+    sys: &mut System,
+    b: &mut Vec<f64>,
+) {
+    let (model, map) = (world.model(), world.map());
+    sys.clear();
+    b.clear();
+    for &s in live {
+        let su = s as usize;
+        let (next, prob) = model.row(su, usize::from(policy[su]));
+        let (mut rb, mut diag) = (0.0, 0.0);
+        for (&t, &p) in next.iter().zip(prob) {
+            rb += p * r[t as usize];
+            if t == s {
+                diag += p;
+            } else if !map.is_terminal(t as usize) {
+                sys.cols.push(pos[t as usize]);
+                sys.w.push(gamma * p);
+            }
+        }
+        b.push(rb);
+        sys.diag.push(1.0 - gamma * diag);
+        sys.offsets.push(sys.cols.len());
+    }
+}
+
+/// The live (non-terminal) states in sweep order.
+fn sweep_order(map: &GridMap, order: SweepOrder) -> Vec<u32> {
+    let n = map.n_states();
+    match order {
+        SweepOrder::State | SweepOrder::Alternating => {
+            (0..n as u32).filter(|&s| !map.is_terminal(s as usize)).collect()
+        }
+        SweepOrder::GoalDistance => {
+            const UNSEEN: u32 = u32::MAX;
+            let mut dist = vec![UNSEEN; n];
+            let mut queue: VecDeque<usize> = map.goals().iter().copied().collect();
+            for &g in map.goals() {
+                dist[g] = 0;
+            }
+            while let Some(s) = queue.pop_front() {
+                for a in Action::ALL {
+                    let t = map.neighbor(s, a);
+                    if dist[t] == UNSEEN && map.tile(t) != Tile::Hole {
+                        dist[t] = dist[s] + 1;
+                        queue.push_back(t);
+                    }
+                }
+            }
+            let mut out: Vec<u32> = (0..n as u32).filter(|&s| !map.is_terminal(s as usize)).collect();
+            out.sort_by_key(|&s| dist[s as usize]);
+            out
+        }
+    }
+}
+
+/// As [`value_iteration`], with a sweep order and an optional warm start ([`ViOptions`]).
+///
+/// # Errors
+/// As [`value_iteration`]; a bad `init` vector ([`Error::GridWorld`]).
+///
+/// # Examples
+/// ```
+/// use eirl_gridworld::{Dynamics, GridMap, GridWorld, WorldParams};
+/// use eirl_rl::{Reward, SweepOrder, ViOptions, ViParams, value_iteration_with};
+/// let params = WorldParams { dynamics: Dynamics::slippery(0.8, 0.1), ..Default::default() };
+/// let world = GridWorld::new(GridMap::builtin("8x8").unwrap(), params).unwrap();
+/// let p = ViParams::default();
+/// let old = value_iteration_with(&world, Reward::Schedule, &p, &ViOptions { order: SweepOrder::State, ..Default::default() }).unwrap();
+/// let warm = ViOptions { init: Some(&old.values), ..Default::default() };
+/// let new = value_iteration_with(&world, Reward::Schedule, &p, &warm).unwrap();
+/// assert!(new.iterations < old.iterations);
+/// assert!((new.values[0] - old.values[0]).abs() < 1e-8);
+/// ```
+pub fn value_iteration_with(
+    world: &GridWorld,
+    reward: Reward<'_>,
+    params: &ViParams,
+    options: &ViOptions<'_>,
+) -> Result<ValueIteration> {
     params.check()?;
     let r = reward.entry_rewards(world)?;
     let (model, map) = (world.model(), world.map());
     let n = world.n_states();
     let gamma = params.gamma;
-    let live: Vec<usize> = (0..n).filter(|&s| !map.is_terminal(s)).collect();
+    if gamma >= 1.0 {
+        if let Some(s) = (0..n).find(|&s| !map.is_terminal(s) && r[s] > 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "gamma",
+                value: format!("{gamma} (state {s} pays {} on entry)", r[s]),
+                why: "gamma = 1 is only allowed when no state on the ice pays a positive entry reward: \
+                      otherwise a policy can collect it forever and value iteration need not terminate; \
+                      use gamma < 1",
+            });
+        }
+    }
     let mut v = vec![0.0; n];
+    if let Some(init) = options.init {
+        world.check_state_vector("init", init)?;
+        for s in (0..n).filter(|&s| !map.is_terminal(s)) {
+            v[s] = init[s];
+        }
+    }
+    let live = sweep_order(map, options.order);
     let backup = |v: &[f64], s: usize, a: usize| {
         let (next, prob) = model.row(s, a);
         next.iter().zip(prob).map(|(&t, &p)| p * (r[t as usize] + gamma * v[t as usize])).sum::<f64>()
     };
     let mut iterations = 0;
+    let (mut policy_solves, mut linear_iterations) = (0, 0);
     let mut residual = f64::INFINITY;
+    let mut greedy = vec![u8::MAX; n];
+    let policy_iteration = options.solver == ViSolver::PolicyIteration && gamma < 1.0;
+    let mut pos = Vec::new();
+    let flow = if policy_iteration { sweep_order(map, SweepOrder::GoalDistance) } else { Vec::new() };
+    if policy_iteration {
+        pos = vec![u32::MAX; n];
+        for (i, &s) in flow.iter().enumerate() {
+            pos[s as usize] = i as u32;
+        }
+    }
+    let (mut sys, mut b, mut x) = (System::default(), Vec::new(), Vec::new());
+    // The policy's values to `0.1 tol`: ‖(I − γP)⁻¹‖∞ ≤ 1 / (1 − γ).
+    let solve_tol = 0.1 * params.tol * (1.0 - gamma);
+    let mut failures = 0;
     while iterations < params.max_iter {
         iterations += 1;
         residual = 0.0;
-        for &s in &live {
-            let best = (0..4).map(|a| backup(&v, s, a)).fold(f64::NEG_INFINITY, f64::max);
+        let mut changed = false;
+        let mut update = |s: usize| {
+            let (mut best, mut arg) = (f64::NEG_INFINITY, 0u8);
+            for a in 0..4 {
+                let x = backup(&v, s, a);
+                if x > best {
+                    (best, arg) = (x, a as u8);
+                }
+            }
             residual = f64::max(residual, (best - v[s]).abs());
             v[s] = best;
+            changed |= greedy[s] != arg;
+            greedy[s] = arg;
+        };
+        if options.order == SweepOrder::Alternating && iterations % 2 == 0 {
+            live.iter().rev().for_each(|&s| update(s as usize));
+        } else {
+            live.iter().for_each(|&s| update(s as usize));
         }
-        if residual < params.tol {
+        if residual < params.tol || residual.is_nan() {
             break;
+        }
+        if policy_iteration && changed && failures < 3 {
+            // Policy iteration: solve for the greedy policy's values (the same fixed point is
+            // then reached in a few Bellman sweeps); a failed solve is discarded.
+            policy_system(world, &r, &greedy, &flow, &pos, gamma, &mut sys, &mut b);
+            x.clear();
+            x.extend(flow.iter().map(|&s| v[s as usize]));
+            policy_solves += 1;
+            match sys.solve(&b, &mut x, solve_tol.max(0.5 * residual * (1.0 - gamma)), 2_000) {
+                Some(solve) => {
+                    linear_iterations += solve.iterations;
+                    for (&s, &xi) in flow.iter().zip(&x) {
+                        v[s as usize] = xi;
+                    }
+                }
+                None => failures += 1,
+            }
         }
     }
     if residual.is_nan() || residual >= params.tol {
@@ -102,10 +321,11 @@ pub fn value_iteration(world: &GridWorld, reward: Reward<'_>, params: &ViParams)
     }
     let mut q = vec![0.0; n * 4];
     for &s in &live {
+        let s = s as usize;
         for a in 0..4 {
             q[s * 4 + a] = backup(&v, s, a);
         }
     }
     let policy = greedy_policy(&q);
-    Ok(ValueIteration { values: v, q, policy, iterations, residual })
+    Ok(ValueIteration { values: v, q, policy, iterations, residual, policy_solves, linear_iterations })
 }

@@ -2,7 +2,10 @@
 #![expect(clippy::unwrap_used, reason = "the test helpers fail loudly on a bad fixture")]
 
 use eirl_gridworld::{Dynamics, GridMap, GridWorld, RewardSchedule, WorldParams};
-use eirl_rl::{Error, Reward, ViParams, greedy_policy, value_iteration};
+use eirl_rl::{
+    Error, Reward, SweepOrder, ViOptions, ViParams, ViSolver, greedy_policy, value_iteration,
+    value_iteration_with,
+};
 use nalgebra::{DMatrix, DVector};
 
 fn world(name: &str, dynamics: Dynamics, reward: RewardSchedule) -> GridWorld {
@@ -108,8 +111,28 @@ fn bad_input_is_a_typed_error() {
     ));
     assert!(matches!(bad(ViParams { max_iter: 0, ..Default::default() }), Error::InvalidParameter { .. }));
     assert!(matches!(
-        bad(ViParams { gamma: 0.999, max_iter: 3, ..Default::default() }),
-        Error::NotConverged { iterations: 3, .. }
+        bad(ViParams { gamma: 0.999, max_iter: 1, ..Default::default() }),
+        Error::NotConverged { iterations: 1, .. }
+    ));
+    for tol in [f64::NAN, -1e-9, f64::INFINITY] {
+        assert!(matches!(
+            bad(ViParams { tol, ..Default::default() }),
+            Error::InvalidParameter { name: "tol", .. }
+        ));
+    }
+    // γ = 1 only where wandering cannot pay.
+    let pays: Vec<f64> = (0..16).map(|s| if s == 5 { 0.0 } else { 0.1 }).collect();
+    let err = value_iteration(&w, Reward::PerState(&pays), &ViParams { gamma: 1.0, ..Default::default() })
+        .unwrap_err();
+    assert!(matches!(err, Error::InvalidParameter { name: "gamma", .. }), "{err}");
+    assert!(err.to_string().contains("gamma = 1 is only allowed"), "{err}");
+    let vi = value_iteration(&w, Reward::Schedule, &ViParams { gamma: 1.0, ..Default::default() }).unwrap();
+    assert!((vi.values[0] - 1.0).abs() < 1e-9, "the goal is reached surely: {}", vi.values[0]);
+    let short_init = vec![0.0; 15];
+    let opts = ViOptions { init: Some(&short_init), ..Default::default() };
+    assert!(matches!(
+        value_iteration_with(&w, Reward::Schedule, &ViParams::default(), &opts),
+        Err(Error::GridWorld(eirl_gridworld::Error::BadVector { what: "init", .. }))
     ));
     let short = vec![0.0; 3];
     assert!(matches!(
@@ -121,4 +144,79 @@ fn bad_input_is_a_typed_error() {
     assert!(value_iteration(&w, Reward::PerState(&nan), &ViParams::default()).is_err());
     let msg = bad(ViParams { gamma: -0.1, ..Default::default() }).to_string();
     assert!(msg.contains("gamma") && msg.contains("-0.1"), "{msg}");
+}
+
+/// Every sweep order and solver reaches the fixed point of the state-order sweeps (the solver
+/// before issue 10) to the tolerance, on random maps with wind, slip and per-state rewards.
+#[test]
+fn every_order_and_solver_matches_the_state_order_sweeps() {
+    let tol = 1e-10;
+    for (size, seed) in [(8, 1), (12, 2), (16, 3)] {
+        let map = GridMap::random(size, 0.8, seed).unwrap();
+        for dynamics in
+            [Dynamics::windy(0.1), Dynamics::slippery(1.0 / 3.0, 0.1), Dynamics::slippery(0.8, 0.3)]
+        {
+            let w = GridWorld::new(map.clone(), WorldParams { dynamics, ..Default::default() }).unwrap();
+            let r: Vec<f64> = (0..w.n_states()).map(|s| ((s * 37) % 11) as f64 / 5.0 - 1.0).collect();
+            for reward in [Reward::Schedule, Reward::PerState(&r)] {
+                for gamma in [0.9, 0.99] {
+                    let p = ViParams { gamma, tol, ..Default::default() };
+                    let reference_opts =
+                        ViOptions { order: SweepOrder::State, solver: ViSolver::Sweeps, init: None };
+                    let reference = value_iteration_with(&w, reward, &p, &reference_opts).unwrap();
+                    // Each stops within tol·γ/(1 − γ) of V*, so two runs agree to twice that.
+                    let bound = 2.0 * tol * gamma / (1.0 - gamma) + 1e-12;
+                    for order in [SweepOrder::Alternating, SweepOrder::GoalDistance, SweepOrder::State] {
+                        for solver in [ViSolver::PolicyIteration, ViSolver::Sweeps] {
+                            let vi = value_iteration_with(
+                                &w,
+                                reward,
+                                &p,
+                                &ViOptions { order, solver, init: None },
+                            )
+                            .unwrap();
+                            let worst = vi
+                                .values
+                                .iter()
+                                .zip(&reference.values)
+                                .map(|(a, b)| (a - b).abs())
+                                .fold(0.0f64, f64::max);
+                            assert!(
+                                worst < bound,
+                                "{size} {dynamics:?} {order:?} {solver:?} γ {gamma}: {worst:e}"
+                            );
+                            assert!(vi.residual < tol);
+                            // A warm start from the answer converges at once to the same values.
+                            let warm = ViOptions { order, solver, init: Some(&vi.values) };
+                            let again = value_iteration_with(&w, reward, &p, &warm).unwrap();
+                            assert!(again.iterations <= 2, "{}", again.iterations);
+                            assert!(again.values.iter().zip(&vi.values).all(|(a, b)| (a - b).abs() < bound));
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn policy_iteration_takes_fewer_sweeps_on_a_slippery_map() {
+    let map = GridMap::random(24, 0.8, 7).unwrap();
+    let w = GridWorld::new(
+        map,
+        WorldParams { dynamics: Dynamics::slippery(1.0 / 3.0, 0.1), ..Default::default() },
+    )
+    .unwrap();
+    let p = ViParams { gamma: 0.99, tol: 1e-8, ..Default::default() };
+    let old = value_iteration_with(
+        &w,
+        Reward::Schedule,
+        &p,
+        &ViOptions { order: SweepOrder::State, solver: ViSolver::Sweeps, init: None },
+    )
+    .unwrap();
+    let new = value_iteration(&w, Reward::Schedule, &p).unwrap();
+    assert!(new.policy_solves >= 1);
+    assert!(new.iterations + new.linear_iterations < old.iterations, "{new:?} vs {}", old.iterations);
+    assert_eq!(old.policy_solves + old.linear_iterations, 0);
 }

@@ -1,0 +1,158 @@
+//! A sparse linear system `A x = b` with `A = D − W` (an M-matrix: `D > 0` on the diagonal,
+//! `W ≥ 0` off it, the shape of `I − γ P` for a (sub)stochastic `P`), solved by BiCGSTAB
+//! preconditioned with one forward Gauss–Seidel sweep.
+//!
+//! Rows are stored in the order the caller chose, and the Gauss–Seidel preconditioner
+//! `M = D − L` (`L` the part of `W` left of the diagonal in that order) is exact for a chain whose
+//! transitions all point to earlier rows. Callers order the rows along the flow of the chain
+//! (outwards from the goals for values, outwards from the start for occupancies), so an
+//! advective chain is solved in a few iterations and a diffusive one gets the Krylov method's
+//! speed-up over plain sweeps.
+
+/// `A = D − W` in CSR, rows and columns in one order.
+#[derive(Debug, Default, Clone)]
+pub(crate) struct System {
+    pub(crate) diag: Vec<f64>,
+    pub(crate) offsets: Vec<usize>,
+    pub(crate) cols: Vec<u32>,
+    pub(crate) w: Vec<f64>,
+}
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Solve {
+    /// BiCGSTAB iterations (each two products with `A` and two preconditioner sweeps).
+    pub(crate) iterations: usize,
+    /// `‖b − A x‖∞` of the returned `x`, recomputed.
+    pub(crate) residual: f64,
+}
+
+impl System {
+    pub(crate) fn clear(&mut self) {
+        self.diag.clear();
+        self.offsets.clear();
+        self.cols.clear();
+        self.w.clear();
+        self.offsets.push(0);
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.diag.len()
+    }
+
+    /// `y = A x`.
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        for (i, yi) in y.iter_mut().enumerate() {
+            let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
+            let mut acc = 0.0;
+            for (&j, &w) in self.cols[lo..hi].iter().zip(&self.w[lo..hi]) {
+                acc += w * x[j as usize];
+            }
+            *yi = self.diag[i] * x[i] - acc;
+        }
+    }
+
+    /// `y = (D − L)⁻¹ b`: one forward Gauss–Seidel sweep from `y = 0`.
+    fn precondition(&self, b: &[f64], y: &mut [f64]) {
+        for i in 0..self.len() {
+            let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
+            let mut acc = b[i];
+            for (&j, &w) in self.cols[lo..hi].iter().zip(&self.w[lo..hi]) {
+                if (j as usize) < i {
+                    acc += w * y[j as usize];
+                }
+            }
+            y[i] = acc / self.diag[i];
+        }
+    }
+
+    fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) -> f64 {
+        self.apply(x, r);
+        let mut worst = 0.0f64;
+        for (ri, &bi) in r.iter_mut().zip(b) {
+            *ri = bi - *ri;
+            worst = worst.max(ri.abs());
+        }
+        worst
+    }
+
+    /// Solves `A x = b` from the initial guess in `x` until `‖b − A x‖∞ ≤ tol`, by
+    /// right-preconditioned BiCGSTAB (restarted on a breakdown). `None` when `max_iter`
+    /// iterations end above `tol` or the iteration breaks down for good (`x` then holds the
+    /// best iterate seen, which the caller may discard).
+    pub(crate) fn solve(&self, b: &[f64], x: &mut [f64], tol: f64, max_iter: usize) -> Option<Solve> {
+        let n = self.len();
+        let mut r = vec![0.0; n];
+        let mut res = self.residual(b, x, &mut r);
+        if res <= tol {
+            return Some(Solve { iterations: 0, residual: res });
+        }
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let norm = |a: &[f64]| a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let (mut p, mut v, mut y, mut z, mut t) =
+            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let mut r_hat = r.clone();
+        let (mut rho, mut alpha, mut omega) = (1.0f64, 1.0f64, 1.0f64);
+        let mut restarts = 0;
+        let mut it = 0;
+        while it < max_iter {
+            it += 1;
+            let rho_new = dot(&r_hat, &r);
+            if !rho_new.is_finite() || rho_new.abs() < 1e-300 || omega == 0.0 {
+                // Breakdown: restart from the current iterate with a fresh shadow residual.
+                restarts += 1;
+                if restarts > 20 {
+                    break;
+                }
+                res = self.residual(b, x, &mut r);
+                if res <= tol {
+                    return Some(Solve { iterations: it, residual: res });
+                }
+                r_hat.copy_from_slice(&r);
+                p.fill(0.0);
+                v.fill(0.0);
+                (rho, alpha, omega) = (1.0, 1.0, 1.0);
+                continue;
+            }
+            let beta = (rho_new / rho) * (alpha / omega);
+            for i in 0..n {
+                p[i] = r[i] + beta * (p[i] - omega * v[i]);
+            }
+            self.precondition(&p, &mut y);
+            self.apply(&y, &mut v);
+            let den = dot(&r_hat, &v);
+            if den == 0.0 || !den.is_finite() {
+                omega = 0.0;
+                continue;
+            }
+            alpha = rho_new / den;
+            // s = r − α v, stored in r.
+            for i in 0..n {
+                x[i] += alpha * y[i];
+                r[i] -= alpha * v[i];
+            }
+            if norm(&r) <= tol {
+                res = self.residual(b, x, &mut r);
+                if res <= tol {
+                    return Some(Solve { iterations: it, residual: res });
+                }
+            }
+            self.precondition(&r, &mut z);
+            self.apply(&z, &mut t);
+            let tt = dot(&t, &t);
+            omega = if tt > 0.0 { dot(&t, &r) / tt } else { 0.0 };
+            for i in 0..n {
+                x[i] += omega * z[i];
+                r[i] -= omega * t[i];
+            }
+            rho = rho_new;
+            if norm(&r) <= tol {
+                res = self.residual(b, x, &mut r);
+                if res <= tol {
+                    return Some(Solve { iterations: it, residual: res });
+                }
+            }
+        }
+        None
+    }
+}
