@@ -52,9 +52,10 @@ pub enum Error {
         /// The state searched from.
         from: usize,
     },
-    /// An iterative method stopped at its iteration cap above its tolerance.
+    /// An iterative method (value iteration, or the linear solve of an infinite-horizon
+    /// evaluation) stopped at its iteration cap above its tolerance.
     #[error(
-        "value iteration did not converge: residual {residual:e} after {iterations} iterations is above tol {tol:e} (raise max_iter or lower gamma)"
+        "the iteration did not converge: residual {residual:e} after {iterations} iterations is above tol {tol:e} (value iteration: raise max_iter or lower gamma)"
     )]
     NotConverged {
         /// Iterations run.

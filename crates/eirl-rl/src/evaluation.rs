@@ -1,10 +1,12 @@
 //! Policy evaluation: exact (absorbing Markov chain with the step limit) and Monte-Carlo.
 
 use crate::error::{Error, Result};
+use crate::sparse::System;
 use eirl_gridworld::{GridWorld, Tile};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use std::collections::VecDeque;
 
 /// The exact evaluation stops once the probability of still being on the ice drops below this
 /// (the outcome probabilities are then exact up to it; it is reported as `unresolved`).
@@ -40,6 +42,21 @@ pub struct Evaluation {
     /// [`MASS_CUTOFF`]); 0 when it ran the full step limit or for Monte-Carlo.
     pub unresolved: f64,
 }
+
+/// How long an exact evaluation follows the policy ([`evaluate_exact_with`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Horizon {
+    /// The world's step limit ([`GridWorld::max_steps`]; the default, as [`evaluate_exact`]).
+    #[default]
+    Limit,
+    /// Another step limit, at least 1.
+    Steps(usize),
+    /// No step limit: the absorbing chain itself (an episode ends only in a goal or a hole).
+    Infinite,
+}
+
+/// The residual `‖e_start − (I − Qᵀ) n‖∞` at which the infinite-horizon solve stops.
+pub const SOLVE_TOL: f64 = 1e-13;
 
 /// How an episode ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -155,7 +172,50 @@ impl LiveChain {
 /// assert_eq!((ev.success_rate, ev.mean_steps), (1.0, 6.0));
 /// ```
 pub fn evaluate_exact(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
+    evaluate_exact_with(world, policy, Horizon::Limit)
+}
+
+/// The exact evaluation of `policy` under a [`Horizon`]: the world's step limit or another one
+/// (the step-by-step propagation of [`evaluate_exact`]), or none.
+///
+/// [`Horizon::Infinite`] solves the absorbing chain instead of propagating it: the live states
+/// reachable from the start under `policy` are split into those from which a goal or hole can
+/// be reached and the rest (a trap, closed: mass that enters it stays on the ice forever); the
+/// expected visits `n` of the former solve `(I − Qᵀ) n = e_start` (`Q` the policy's chain among
+/// them), by BiCGSTAB preconditioned with a Gauss–Seidel sweep in BFS order from the start, to
+/// `‖e_start − (I − Qᵀ) n‖∞ ≤` [`SOLVE_TOL`]. Then `success_rate = Σ n_s P(s → goal)`,
+/// `hole_rate` likewise, `truncation_rate` = the probability of entering the trap (never
+/// absorbed), `mean_steps = Σ n_s` and `mean_risk = 2ℓ(start) + Σ n_s E[2ℓ(s')]`; both are
+/// `+∞` when `truncation_rate > 0` (the risk stays finite if every trapped cell has risk 0).
+/// `unresolved` is `‖e_start − (I − Qᵀ) n‖₁`, a bound on the error of each probability. The
+/// cost no longer grows with how long the policy wanders: `O(nnz)` to build, plus the solve
+/// (a few iterations for a policy that heads for a goal, more for one that diffuses).
+///
+/// # Errors
+/// [`Error::PolicyLength`] or [`Error::PolicyAction`]; [`Error::InvalidParameter`] for
+/// `Steps(0)`; [`Error::NotConverged`] if the solve stalls above its tolerance.
+///
+/// # Examples
+/// ```
+/// use eirl_gridworld::{Dynamics, GridMap, GridWorld, WorldParams};
+/// use eirl_rl::{Horizon, evaluate_exact_with, astar_policy};
+/// let map = GridMap::builtin("8x8").unwrap();
+/// let params = WorldParams { dynamics: Dynamics::slippery(0.8, 0.1), ..Default::default() };
+/// let world = GridWorld::new(map.clone(), params).unwrap();
+/// let ev = evaluate_exact_with(&world, &astar_policy(&map), Horizon::Infinite).unwrap();
+/// assert!((ev.success_rate + ev.hole_rate - 1.0).abs() < 1e-9);
+/// assert_eq!(ev.truncation_rate, 0.0);
+/// ```
+pub fn evaluate_exact_with(world: &GridWorld, policy: &[u8], horizon: Horizon) -> Result<Evaluation> {
     check_policy(world, policy)?;
+    let max_steps = match horizon {
+        Horizon::Limit => world.max_steps(),
+        Horizon::Steps(n) => {
+            crate::error::ensure(n >= 1, "horizon", n, "a step limit must be at least 1")?;
+            n
+        }
+        Horizon::Infinite => return evaluate_infinite(world, policy),
+    };
     let risk = world.map().risk_values();
     let start = world.map().start();
     let (chain, index) = LiveChain::new(world, policy, &risk);
@@ -180,7 +240,7 @@ pub fn evaluate_exact(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
             nxt[j as usize] += m * p;
         }
     };
-    while t < world.max_steps() && alive >= MASS_CUTOFF {
+    while t < max_steps && alive >= MASS_CUTOFF {
         steps += alive;
         let mut acc = [0.0; 3];
         if dense {
@@ -221,7 +281,7 @@ pub fn evaluate_exact(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
         mean_risk += acc[2];
         t += 1;
     }
-    let finished = t >= world.max_steps();
+    let finished = t >= max_steps;
     Ok(Evaluation {
         success_rate: success,
         hole_rate: hole,
@@ -235,6 +295,171 @@ pub fn evaluate_exact(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
         risk_se: None,
         unresolved: if finished { 0.0 } else { alive },
     })
+}
+
+/// [`Horizon::Infinite`]: the absorbing chain solved (see [`evaluate_exact_with`]).
+fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
+    let risk = world.map().risk_values();
+    let start = world.map().start();
+    let (chain, index) = LiveChain::new(world, policy, &risk);
+    let l = chain.to_goal.len();
+    let done = |success, hole, truncation, steps, mean_risk, unresolved| Evaluation {
+        success_rate: success,
+        hole_rate: hole,
+        truncation_rate: truncation,
+        mean_steps: steps,
+        mean_risk,
+        rollouts: None,
+        success_se: None,
+        hole_se: None,
+        steps_se: None,
+        risk_se: None,
+        unresolved,
+    };
+    if world.map().is_terminal(start) {
+        return Ok(done(
+            f64::from(u8::from(world.map().tile(start) == Tile::Goal)),
+            0.0,
+            0.0,
+            0.0,
+            risk[start],
+            0.0,
+        ));
+    }
+    // The live states reachable from the start, in BFS order (the solve's row order).
+    const NONE: u32 = u32::MAX;
+    let mut pos = vec![NONE; l];
+    let mut order: Vec<u32> = Vec::new();
+    let s0 = index[start];
+    pos[s0 as usize] = 0;
+    order.push(s0);
+    let mut head = 0;
+    while head < order.len() {
+        let i = order[head] as usize;
+        head += 1;
+        for &j in &chain.next[chain.offsets[i]..chain.offsets[i + 1]] {
+            if pos[j as usize] == NONE {
+                pos[j as usize] = order.len() as u32;
+                order.push(j);
+            }
+        }
+    }
+    let m = order.len();
+    // Predecessors within the reachable set, in positions (CSR by target).
+    let mut count = vec![0usize; m + 1];
+    for &i in &order {
+        let i = i as usize;
+        for &j in &chain.next[chain.offsets[i]..chain.offsets[i + 1]] {
+            count[pos[j as usize] as usize + 1] += 1;
+        }
+    }
+    for k in 0..m {
+        count[k + 1] += count[k];
+    }
+    let mut pred = vec![0u32; count[m]];
+    let mut pred_p = vec![0.0f64; count[m]];
+    let mut fill = count.clone();
+    for (pi, &i) in order.iter().enumerate() {
+        let i = i as usize;
+        let (lo, hi) = (chain.offsets[i], chain.offsets[i + 1]);
+        for (&j, &p) in chain.next[lo..hi].iter().zip(&chain.prob[lo..hi]) {
+            let pj = pos[j as usize] as usize;
+            pred[fill[pj]] = pi as u32;
+            pred_p[fill[pj]] = p;
+            fill[pj] += 1;
+        }
+    }
+    drop(fill);
+    // Those from which a goal or hole can be reached: reverse BFS from the absorbing ones.
+    let mut can_end = vec![false; m];
+    let mut queue: VecDeque<usize> = VecDeque::new();
+    for (k, &i) in order.iter().enumerate() {
+        let i = i as usize;
+        if chain.to_goal[i] + chain.to_hole[i] > 0.0 {
+            can_end[k] = true;
+            queue.push_back(k);
+        }
+    }
+    while let Some(k) = queue.pop_front() {
+        for &q in &pred[count[k]..count[k + 1]] {
+            if !can_end[q as usize] {
+                can_end[q as usize] = true;
+                queue.push_back(q as usize);
+            }
+        }
+    }
+    let trapped_risk = order.iter().zip(&can_end).any(|(&i, &c)| !c && chain.risk_in[i as usize] > 0.0)
+        || (!can_end[0] && risk[start] > 0.0);
+    if !can_end[0] {
+        let r = if trapped_risk { f64::INFINITY } else { risk[start] };
+        return Ok(done(0.0, 0.0, 1.0, f64::INFINITY, r, 0.0));
+    }
+    // The system on the states that can end, in BFS order: row k holds the flows into k.
+    let mut cpos = vec![NONE; m];
+    let mut c = 0u32;
+    for k in 0..m {
+        if can_end[k] {
+            cpos[k] = c;
+            c += 1;
+        }
+    }
+    let mut sys = System::default();
+    sys.clear();
+    for k in (0..m).filter(|&k| can_end[k]) {
+        let mut diag = 1.0;
+        for (&q, &p) in pred[count[k]..count[k + 1]].iter().zip(&pred_p[count[k]..count[k + 1]]) {
+            if q as usize == k {
+                diag -= p;
+            } else if can_end[q as usize] {
+                sys.cols.push(cpos[q as usize]);
+                sys.w.push(p);
+            }
+        }
+        sys.diag.push(diag);
+        sys.offsets.push(sys.cols.len());
+    }
+    drop((pred, pred_p, count));
+    let nc = c as usize;
+    let mut b = vec![0.0; nc];
+    b[0] = 1.0;
+    let mut visits = vec![0.0; nc];
+    let Some(_) = sys.solve(&b, &mut visits, SOLVE_TOL, 100_000) else {
+        return Err(Error::NotConverged { iterations: 100_000, residual: f64::NAN, tol: SOLVE_TOL });
+    };
+    // The residual in the 1-norm bounds the error of each probability (their vectors ≤ 1).
+    let mut r1 = 0.0;
+    {
+        let mut ax = vec![0.0; nc];
+        sys.apply(&visits, &mut ax);
+        for (k, &a) in ax.iter().enumerate() {
+            r1 += (b[k] - a).abs();
+        }
+    }
+    let (mut success, mut hole, mut truncation, mut steps, mut mean_risk) = (0.0, 0.0, 0.0, 0.0, risk[start]);
+    for (k, &i) in order.iter().enumerate() {
+        if !can_end[k] {
+            continue;
+        }
+        let n = visits[cpos[k] as usize];
+        let i = i as usize;
+        success += n * chain.to_goal[i];
+        hole += n * chain.to_hole[i];
+        steps += n;
+        mean_risk += n * chain.risk_in[i];
+        let (lo, hi) = (chain.offsets[i], chain.offsets[i + 1]);
+        for (&j, &p) in chain.next[lo..hi].iter().zip(&chain.prob[lo..hi]) {
+            if !can_end[pos[j as usize] as usize] {
+                truncation += n * p;
+            }
+        }
+    }
+    if truncation > 0.0 {
+        steps = f64::INFINITY;
+        if trapped_risk {
+            mean_risk = f64::INFINITY;
+        }
+    }
+    Ok(done(success, hole, truncation, steps, mean_risk, r1))
 }
 
 /// One episode's summary, without allocation: outcome, steps and the sum of risk levels.

@@ -47,7 +47,8 @@ pub use astar::{
 };
 pub use error::{Error, Result};
 pub use evaluation::{
-    Evaluation, MASS_CUTOFF, Outcome, Trajectory, check_policy, evaluate_exact, evaluate_monte_carlo, rollout,
+    Evaluation, Horizon, MASS_CUTOFF, Outcome, SOLVE_TOL, Trajectory, check_policy, evaluate_exact,
+    evaluate_exact_with, evaluate_monte_carlo, rollout,
 };
 pub use policy::greedy_policy;
 pub use q_learning::{Behaviour, Epsilon, QLearning, QParams, q_learning};

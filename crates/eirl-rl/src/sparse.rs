@@ -41,7 +41,7 @@ impl System {
     }
 
     /// `y = A x`.
-    fn apply(&self, x: &[f64], y: &mut [f64]) {
+    pub(crate) fn apply(&self, x: &[f64], y: &mut [f64]) {
         for (i, yi) in y.iter_mut().enumerate() {
             let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
             let mut acc = 0.0;

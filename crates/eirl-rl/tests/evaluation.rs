@@ -2,8 +2,8 @@
 
 use eirl_gridworld::{Dynamics, GridMap, GridWorld, RewardSchedule, Tile, WorldParams};
 use eirl_rl::{
-    Error, Evaluation, Outcome, Reward, ViParams, astar, astar_policy, evaluate_exact, evaluate_monte_carlo,
-    rollout, value_iteration,
+    Error, Evaluation, Horizon, Outcome, Reward, ViParams, astar, astar_policy, evaluate_exact,
+    evaluate_exact_with, evaluate_monte_carlo, rollout, value_iteration,
 };
 
 fn world(map: GridMap, dynamics: Dynamics, max_steps: Option<usize>) -> GridWorld {
@@ -185,4 +185,122 @@ fn bad_policies_are_typed_errors() {
         evaluate_monte_carlo(&w, &[0; 16], 0, 0),
         Err(Error::InvalidParameter { name: "rollouts", .. })
     ));
+}
+
+/// The absorbing chain solved densely with nalgebra: `(I − Q) x = b` over the live states for
+/// the absorption into goals, holes, the expected steps and the expected entry risk.
+fn dense_infinite(w: &GridWorld, policy: &[u8]) -> [f64; 4] {
+    use nalgebra::{DMatrix, DVector};
+    let map = w.map();
+    let live: Vec<usize> = (0..w.n_states()).filter(|&s| !map.is_terminal(s)).collect();
+    let mut idx = vec![usize::MAX; w.n_states()];
+    for (i, &s) in live.iter().enumerate() {
+        idx[s] = i;
+    }
+    let l = live.len();
+    let risk = map.risk_values();
+    let mut a = DMatrix::<f64>::identity(l, l);
+    let mut b = DMatrix::<f64>::zeros(l, 4);
+    for (i, &s) in live.iter().enumerate() {
+        b[(i, 2)] = 1.0;
+        for s2 in 0..w.n_states() {
+            let p = w.model().prob(s, usize::from(policy[s]), s2);
+            if p == 0.0 {
+                continue;
+            }
+            b[(i, 3)] += p * risk[s2];
+            match map.tile(s2) {
+                Tile::Goal => b[(i, 0)] += p,
+                Tile::Hole => b[(i, 1)] += p,
+                _ => a[(i, idx[s2])] -= p,
+            }
+        }
+    }
+    let x = a.lu().solve(&b).unwrap();
+    let i0 = idx[map.start()];
+    let _ = DVector::<f64>::zeros(1);
+    [x[(i0, 0)], x[(i0, 1)], x[(i0, 2)], x[(i0, 3)] + risk[map.start()]]
+}
+
+#[test]
+fn infinite_horizon_equals_the_dense_absorbing_chain() {
+    let mut compared = 0;
+    for (size, seed) in [(4, 0), (8, 1), (12, 2)] {
+        let map = GridMap::random(size, 0.8, seed).unwrap();
+        for dynamics in
+            [Dynamics::windy(0.1), Dynamics::slippery(1.0 / 3.0, 0.1), Dynamics::slippery(0.8, 0.3)]
+        {
+            let w = world(map.clone(), dynamics, None);
+            for pi in [
+                astar_policy(&map),
+                value_iteration(&w, Reward::Schedule, &ViParams::default()).unwrap().policy,
+            ] {
+                let ev = evaluate_exact_with(&w, &pi, Horizon::Infinite).unwrap();
+                if ev.truncation_rate > 0.0 {
+                    continue;
+                }
+                compared += 1;
+                let d = dense_infinite(&w, &pi);
+                let got = [ev.success_rate, ev.hole_rate, ev.mean_steps, ev.mean_risk];
+                for (k, (a, b)) in got.iter().zip(d).enumerate() {
+                    assert!(
+                        (a - b).abs() < 1e-9 * b.abs().max(1.0),
+                        "{size} {dynamics:?} field {k}: {got:?} vs {d:?}"
+                    );
+                }
+                assert!(ev.unresolved < 1e-10, "{}", ev.unresolved);
+            }
+        }
+    }
+    assert!(compared >= 12, "{compared}");
+}
+
+#[test]
+fn infinite_horizon_equals_the_step_limit_where_it_does_not_bind() {
+    let map = GridMap::builtin("8x8").unwrap();
+    for dynamics in [Dynamics::slippery(1.0 / 3.0, 0.0), Dynamics::slippery(0.8, 0.2), Dynamics::windy(0.3)] {
+        // A limit so long that the mass left on the ice drops below 1e-15 first.
+        let w = world(map.clone(), dynamics, Some(1_000_000));
+        let pi = value_iteration(&w, Reward::Schedule, &ViParams { gamma: 0.99, ..Default::default() })
+            .unwrap()
+            .policy;
+        let limited = evaluate_exact(&w, &pi).unwrap();
+        assert!(limited.unresolved < 1e-14 && limited.truncation_rate == 0.0);
+        let inf = evaluate_exact_with(&w, &pi, Horizon::Infinite).unwrap();
+        let (a, b) = (fields(&limited), fields(&inf));
+        for k in 0..5 {
+            assert!(
+                (a[k] - b[k]).abs() < 1e-9 * a[k].abs().max(1.0),
+                "{dynamics:?} field {k}: {limited:?} vs {inf:?}"
+            );
+        }
+        // Horizon::Steps(n) is the same propagation as a world with limit n.
+        let short = world(map.clone(), dynamics, Some(30));
+        assert_eq!(
+            evaluate_exact(&short, &pi).unwrap(),
+            evaluate_exact_with(&w, &pi, Horizon::Steps(30)).unwrap()
+        );
+    }
+}
+
+#[test]
+fn infinite_horizon_of_a_trapped_policy() {
+    // LEFT everywhere: the start (column 0) walks into the wall forever.
+    let map = GridMap::builtin("8x8").unwrap();
+    let w = world(map.clone(), Dynamics::default(), None);
+    let left = vec![0u8; 64];
+    let ev = evaluate_exact_with(&w, &left, Horizon::Infinite).unwrap();
+    assert_eq!((ev.success_rate, ev.hole_rate, ev.truncation_rate), (0.0, 0.0, 1.0));
+    assert_eq!(ev.mean_steps, f64::INFINITY);
+    assert_eq!(ev.mean_risk, 0.0, "the start has no hole neighbour");
+    // With wind the walker leaks out: a part is trapped nowhere, all of it ends.
+    let windy = world(map.clone(), Dynamics::windy(0.2), None);
+    let ev = evaluate_exact_with(&windy, &left, Horizon::Infinite).unwrap();
+    assert!((ev.success_rate + ev.hole_rate + ev.truncation_rate - 1.0).abs() < 1e-9, "{ev:?}");
+    // DOWN then trapped against the bottom wall at a cell where a hole neighbours: partial trap.
+    let mut pi = astar_policy(&map);
+    pi[56..].fill(1);
+    let ev = evaluate_exact_with(&w, &pi, Horizon::Infinite).unwrap();
+    assert!((ev.success_rate + ev.hole_rate + ev.truncation_rate - 1.0).abs() < 1e-12, "{ev:?}");
+    assert!(matches!(evaluate_exact_with(&w, &pi, Horizon::Steps(0)), Err(Error::InvalidParameter { .. })));
 }
