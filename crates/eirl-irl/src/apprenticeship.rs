@@ -19,7 +19,7 @@ use crate::features::{Features, distance};
 use crate::max_margin::max_margin;
 use crate::mixture::{Mixture, nearest_mixture};
 use eirl_gridworld::GridWorld;
-use eirl_rl::{QParams, Reward, ViParams, q_learning, value_iteration};
+use eirl_rl::{QParams, Reward, ViOptions, ViParams, q_learning, value_iteration_with};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
@@ -169,6 +169,8 @@ pub struct ApprenticeshipReport {
     pub solver_times: Vec<f64>,
     /// Wall time of each inner RL solve in seconds.
     pub inner_times: Vec<f64>,
+    /// Wall time of each exact μ of a learned policy in seconds.
+    pub mu_times: Vec<f64>,
     /// Wall time of the whole run in seconds.
     pub total_time: f64,
 }
@@ -185,10 +187,26 @@ impl ApprenticeshipReport {
     }
 }
 
-fn solve_inner(world: &GridWorld, reward: &[f64], params: &ApprenticeshipParams) -> Result<Vec<u8>> {
+/// The inner solve on `reward`; value iteration starts from `values` (the previous solve's
+/// values, a warm start: the rewards of consecutive iterations are often close) and leaves its
+/// own there.
+fn solve_inner(
+    world: &GridWorld,
+    reward: &[f64],
+    params: &ApprenticeshipParams,
+    values: &mut Option<Vec<f64>>,
+) -> Result<Vec<u8>> {
     Ok(match params.inner {
         InnerSolver::ValueIteration(p) => {
-            value_iteration(world, Reward::PerState(reward), &ViParams { gamma: params.gamma, ..p })?.policy
+            let options = ViOptions { init: values.as_deref(), ..Default::default() };
+            let vi = value_iteration_with(
+                world,
+                Reward::PerState(reward),
+                &ViParams { gamma: params.gamma, ..p },
+                &options,
+            )?;
+            *values = Some(vi.values);
+            vi.policy
         }
         InnerSolver::QLearning(p) => {
             q_learning(world, Reward::PerState(reward), &QParams { gamma: params.gamma, ..p }, None)?.policy()
@@ -231,13 +249,16 @@ pub fn apprenticeship(
     let norm = w0.iter().map(|x| x * x).sum::<f64>().sqrt().max(f64::MIN_POSITIVE);
     w0.iter_mut().for_each(|x| *x /= norm);
 
-    let mut inner_times = Vec::new();
-    let step = |w: &[f64], inner_times: &mut Vec<f64>| -> Result<(Vec<u8>, Vec<f64>)> {
+    let (mut inner_times, mut mu_times) = (Vec::new(), Vec::new());
+    let mut values = None;
+    let mut step = |w: &[f64], inner_times: &mut Vec<f64>| -> Result<(Vec<u8>, Vec<f64>)> {
         let t0 = Instant::now();
         let reward = features.state_reward(w)?;
-        let pi = solve_inner(world, &reward, params)?;
+        let pi = solve_inner(world, &reward, params, &mut values)?;
         inner_times.push(t0.elapsed().as_secs_f64());
+        let t1 = Instant::now();
         let mu = feature_expectations(world, features, Policy::Deterministic(&pi), params.gamma)?;
+        mu_times.push(t1.elapsed().as_secs_f64());
         Ok((pi, mu))
     };
     let (pi0, mu0) = step(&w0, &mut inner_times)?;
@@ -307,6 +328,7 @@ pub fn apprenticeship(
         mixture,
         solver_times,
         inner_times,
+        mu_times,
         total_time: start.elapsed().as_secs_f64(),
     })
 }
