@@ -131,3 +131,58 @@ def test_bad_input_raises_typed_errors() -> None:
         eirl.evaluate(world, [0] * 16, rollouts=0)
     for cls in (eirl.PlanningError, eirl.InvalidInputError):
         assert issubclass(cls, eirl.EirlError)
+
+
+@pytest.mark.parametrize("solver", ["policy_iteration", "sweeps"])
+@pytest.mark.parametrize("order", ["alternating", "goal_distance", "state"])
+def test_value_iteration_solvers_reach_the_same_fixed_point(solver: str, order: str) -> None:
+    world = eirl.GridWorld(eirl.GridMap.builtin("8x8"), is_slippery=True, success_rate=0.8, wind=0.2)
+    res = eirl.value_iteration(world, gamma=0.95, full=True, solver=solver, order=order)
+    assert isinstance(res, eirl.ValueIterationResult)
+    np.testing.assert_allclose(res.values, bellman_solve(world, 0.95, world.state_rewards()), atol=1e-7)
+    assert res.q.shape == (64, 4) and res.policy.shape == (64,) and res.residual < 1e-10
+    assert res.iterations >= 1 and (res.policy_solves > 0) == (solver == "policy_iteration")
+    warm = eirl.value_iteration(world, gamma=0.95, full=True, init=res.values, solver=solver, order=order)
+    assert warm.iterations <= 2
+    np.testing.assert_allclose(warm.values, res.values, atol=1e-8)
+    values, policy = eirl.value_iteration(world, gamma=0.95, solver=solver, order=order)
+    np.testing.assert_allclose(values, res.values, atol=1e-8)
+
+
+def test_infinite_horizon_evaluation() -> None:
+    m = eirl.GridMap.builtin("8x8")
+    world = eirl.GridWorld(m, is_slippery=True, success_rate=0.8, wind=0.2, max_steps=100_000)
+    policy = eirl.astar_policy(m)
+    limited = eirl.evaluate(world, policy)
+    infinite = eirl.evaluate(world, policy, horizon=None)
+    for field in ("success_rate", "hole_rate", "truncation_rate", "mean_steps", "mean_risk"):
+        assert abs(getattr(limited, field) - getattr(infinite, field)) < 1e-9, field
+    assert infinite.unresolved < 1e-10
+    short = eirl.evaluate(world, policy, horizon=5)
+    assert short.truncation_rate > 0 and short.mean_steps <= 5
+    assert eirl.evaluate(world, policy, horizon="limit").success_rate == limited.success_rate
+    trapped = eirl.evaluate(eirl.GridWorld(m), [0] * 64, horizon=None)
+    assert trapped.truncation_rate == 1.0 and trapped.mean_steps == float("inf")
+    with pytest.raises(eirl.InvalidInputError, match="horizon"):
+        eirl.evaluate(world, policy, horizon=0)
+    with pytest.raises(eirl.InvalidInputError, match="horizon"):
+        eirl.evaluate(world, policy, horizon="forever")
+    with pytest.raises(eirl.InvalidInputError, match="Monte-Carlo"):
+        eirl.evaluate(world, policy, rollouts=10, horizon=None)
+
+
+def test_value_iteration_bad_options_are_typed_errors() -> None:
+    world = eirl.GridWorld(eirl.GridMap.builtin("4x4"))
+    with pytest.raises(eirl.InvalidInputError, match="solver"):
+        eirl.value_iteration(world, solver="newton")
+    with pytest.raises(eirl.InvalidInputError, match="order"):
+        eirl.value_iteration(world, order="random")
+    for tol in (0.0, -1.0, float("nan")):
+        with pytest.raises(eirl.InvalidInputError, match="tol"):
+            eirl.value_iteration(world, tol=tol)
+    with pytest.raises(eirl.InvalidInputError, match="gamma = 1 is only allowed"):
+        eirl.value_iteration(world, gamma=1.0, state_reward=np.full(16, 0.1))
+    values, _ = eirl.value_iteration(world, gamma=1.0)
+    assert abs(values[0] - 1.0) < 1e-9
+    with pytest.raises(eirl.GridWorldError, match="init"):
+        eirl.value_iteration(world, init=np.zeros(3))

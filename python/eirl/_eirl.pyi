@@ -1,7 +1,7 @@
 """Type stubs of the ``eirl._eirl`` extension module (hand-written; checked by mypy.stubtest)."""
 
 import os
-from typing import Any, final
+from typing import Any, Literal, final, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -105,13 +105,51 @@ def astar(map: GridMap, start: int | None = None, order: str = "LDRU") -> list[i
 def astar_policy(map: GridMap, order: str = "LDRU") -> npt.NDArray[np.int64]: ...
 def count_shortest_paths(map: GridMap) -> int: ...
 def enumerate_shortest_paths(map: GridMap, limit: int = 1000) -> list[list[int]]: ...
+@final
+class ValueIterationResult:
+    """The full result of ``value_iteration(..., full=True)``."""
+
+    @property
+    def values(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def q(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def policy(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def residual(self) -> float: ...
+    @property
+    def policy_solves(self) -> int: ...
+    @property
+    def linear_iterations(self) -> int: ...
+
+@overload
 def value_iteration(
     world: GridWorld,
     gamma: float = 0.9,
     tol: float = 1e-10,
     state_reward: npt.ArrayLike | None = None,
     max_iter: int = 100000,
+    *,
+    init: npt.ArrayLike | None = None,
+    full: Literal[False] = False,
+    solver: str = "policy_iteration",
+    order: str = "alternating",
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]: ...
+@overload
+def value_iteration(
+    world: GridWorld,
+    gamma: float = 0.9,
+    tol: float = 1e-10,
+    state_reward: npt.ArrayLike | None = None,
+    max_iter: int = 100000,
+    *,
+    init: npt.ArrayLike | None = None,
+    full: Literal[True],
+    solver: str = "policy_iteration",
+    order: str = "alternating",
+) -> ValueIterationResult: ...
 @final
 class QLearningResult:
     """The result of ``q_learning``: the Q table (S x 4) and the run's counts."""
@@ -168,7 +206,11 @@ class Evaluation:
     def unresolved(self) -> float: ...
 
 def evaluate(
-    world: GridWorld, policy: npt.ArrayLike, rollouts: int | None = None, seed: int = 0
+    world: GridWorld,
+    policy: npt.ArrayLike,
+    rollouts: int | None = None,
+    seed: int = 0,
+    horizon: int | str | None = ...,  # "limit": the world's step limit; None: no limit
 ) -> Evaluation: ...
 def rollout(world: GridWorld, policy: npt.ArrayLike, seed: int = 0) -> tuple[list[int], list[int], str]: ...
 
@@ -245,6 +287,8 @@ class ApprenticeshipResult:
     def solver_times(self) -> list[float]: ...
     @property
     def inner_times(self) -> list[float]: ...
+    @property
+    def mu_times(self) -> list[float]: ...
     @property
     def total_time(self) -> float: ...
     def policy(self) -> npt.NDArray[np.int64]: ...

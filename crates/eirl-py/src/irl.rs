@@ -418,6 +418,12 @@ impl PyApprenticeship {
         self.report.inner_times.clone()
     }
 
+    /// Wall time of each exact μ of a learned policy in seconds.
+    #[getter]
+    fn mu_times(&self) -> Vec<f64> {
+        self.report.mu_times.clone()
+    }
+
     /// Wall time of the run, in seconds.
     #[getter]
     fn total_time(&self) -> f64 {

@@ -6,7 +6,10 @@
 use crate::errors::err;
 use crate::gridworld::{PyGridMap, PyGridWorld, gridworld_err};
 use eirl_gridworld::Action;
-use eirl_rl::{AstarOptions, Epsilon, Error, Evaluation, Outcome, QLearning, QParams, Reward, ViParams};
+use eirl_rl::{
+    AstarOptions, Epsilon, Error, Evaluation, Horizon, Outcome, QLearning, QParams, Reward, SweepOrder, ValueIteration,
+    ViOptions, ViParams, ViSolver,
+};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
@@ -110,32 +113,131 @@ fn enumerate_shortest_paths(
     py.detach(|| eirl_rl::enumerate_shortest_paths(map, limit)).map_err(rl_err)
 }
 
-/// `(values, policy)` as numpy arrays.
-type ValuesAndPolicy<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<i64>>);
+/// The full result of `value_iteration(..., full=True)`.
+#[pyclass(name = "ValueIterationResult", module = "eirl", frozen)]
+pub(crate) struct PyValueIteration {
+    inner: ValueIteration,
+}
+
+#[pymethods]
+impl PyValueIteration {
+    /// `V*` per state, float64.
+    #[getter]
+    fn values<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.values.clone().into_pyarray(py)
+    }
+    /// `Q*`, float64 of shape (S, 4).
+    #[getter]
+    fn q<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.inner.q.len() / 4;
+        Array2::from_shape_vec((n, 4), self.inner.q.clone())
+            .map(|a| a.into_pyarray(py))
+            .map_err(|e| invalid(py, e))
+    }
+    /// The greedy policy, int64 (lowest action index on ties).
+    #[getter]
+    fn policy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        policy_array(py, &self.inner.policy)
+    }
+    /// Bellman sweeps run.
+    #[getter]
+    fn iterations(&self) -> usize {
+        self.inner.iterations
+    }
+    /// The largest value change of the last sweep (below `tol`).
+    #[getter]
+    fn residual(&self) -> f64 {
+        self.inner.residual
+    }
+    /// Linear solves of a greedy policy's values (policy iteration).
+    #[getter]
+    fn policy_solves(&self) -> usize {
+        self.inner.policy_solves
+    }
+    /// BiCGSTAB iterations over those solves (each about one Bellman sweep's cost).
+    #[getter]
+    fn linear_iterations(&self) -> usize {
+        self.inner.linear_iterations
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "ValueIterationResult(states={}, iterations={}, policy_solves={}, linear_iterations={}, residual={:e})",
+            self.inner.values.len(),
+            self.inner.iterations,
+            self.inner.policy_solves,
+            self.inner.linear_iterations,
+            self.inner.residual
+        )
+    }
+}
+
+fn vi_options_from<'a>(
+    py: Python<'_>,
+    solver: &str,
+    order: &str,
+    init: Option<&'a [f64]>,
+) -> PyResult<ViOptions<'a>> {
+    let solver = match solver {
+        "policy_iteration" => ViSolver::PolicyIteration,
+        "sweeps" => ViSolver::Sweeps,
+        _ => {
+            return Err(invalid(py, format!("invalid solver {solver:?}: use \"policy_iteration\" or \"sweeps\"")));
+        }
+    };
+    let order = match order {
+        "alternating" => SweepOrder::Alternating,
+        "goal_distance" => SweepOrder::GoalDistance,
+        "state" => SweepOrder::State,
+        _ => {
+            return Err(invalid(
+                py,
+                format!("invalid order {order:?}: use \"alternating\", \"goal_distance\" or \"state\""),
+            ));
+        }
+    };
+    Ok(ViOptions { order, init, solver })
+}
 
 /// Value iteration over the exact model. Returns `(values, policy)`: float64 `V*` per state and
-/// the int64 greedy policy (lowest action index on ties). `state_reward` (one float per state,
-/// paid on entering it) replaces the world's schedule.
+/// the int64 greedy policy (lowest action index on ties); with `full=True` a
+/// `ValueIterationResult` (values, Q, policy and the sweep counts). `state_reward` (one float
+/// per state, paid on entering it) replaces the world's schedule; `init` (one float per state)
+/// starts from those values instead of 0. `solver` (`"policy_iteration"`, the default, or
+/// `"sweeps"`) and `order` (`"alternating"`, the default, `"goal_distance"` or `"state"`, the
+/// solver before 0.2) choose how the fixed point is reached; every choice stops on the same rule.
 #[pyfunction]
-#[pyo3(signature = (world, gamma = 0.9, tol = 1e-10, state_reward = None, max_iter = 100_000))]
-fn value_iteration<'py>(
-    py: Python<'py>,
+#[pyo3(signature = (
+    world, gamma = 0.9, tol = 1e-10, state_reward = None, max_iter = 100_000, *, init = None,
+    full = false, solver = "policy_iteration", order = "alternating"
+))]
+#[expect(clippy::too_many_arguments, reason = "the Python signature of the public API")]
+fn value_iteration(
+    py: Python<'_>,
     world: PyRef<'_, PyGridWorld>,
     gamma: f64,
     tol: f64,
     state_reward: Option<Vec<f64>>,
     max_iter: usize,
-) -> PyResult<ValuesAndPolicy<'py>> {
+    init: Option<Vec<f64>>,
+    full: bool,
+    solver: &str,
+    order: &str,
+) -> PyResult<Py<PyAny>> {
     let world = world.world.clone();
     let params = ViParams { gamma, tol, max_iter };
+    let options = vi_options_from(py, solver, order, init.as_deref())?;
     let vi = py
         .detach(|| {
             let reward = state_reward.as_deref().map_or(Reward::Schedule, Reward::PerState);
-            eirl_rl::value_iteration(&world, reward, &params)
+            eirl_rl::value_iteration_with(&world, reward, &params, &options)
         })
         .map_err(rl_err)?;
+    if full {
+        return Ok(Py::new(py, PyValueIteration { inner: vi })?.into_any());
+    }
     let policy = policy_array(py, &vi.policy);
-    Ok((vi.values.into_pyarray(py), policy))
+    Ok((vi.values.into_pyarray(py), policy).into_pyobject(py)?.into_any().unbind())
 }
 
 /// The result of `q_learning`: the Q table and the run's counts.
@@ -329,23 +431,48 @@ impl PyEvaluation {
     }
 }
 
+/// The `horizon` argument of `evaluate`: a step limit or the name `"limit"`.
+#[derive(FromPyObject)]
+enum HorizonArg {
+    Steps(i64),
+    Name(String),
+}
+
 /// Evaluates `policy` (one int action per state) on `world` from its start state: exactly by the
-/// absorbing Markov chain with the step limit when `rollouts` is None, else by `rollouts` seeded
-/// Monte-Carlo episodes in parallel (identical for any thread count).
+/// absorbing Markov chain when `rollouts` is None, else by `rollouts` seeded Monte-Carlo episodes
+/// in parallel (identical for any thread count). `horizon`: `"limit"` (the world's step limit,
+/// the default), an int (another step limit, exact only) or None (no limit, exact only: the
+/// chain is solved, so a policy that wanders costs no more than one that does not; steps and
+/// risk are infinite when mass stays on the ice forever).
 #[pyfunction]
-#[pyo3(signature = (world, policy, rollouts = None, seed = 0))]
+#[pyo3(signature = (world, policy, rollouts = None, seed = 0, horizon = Some(HorizonArg::Name("limit".to_owned()))))]
 fn evaluate(
     py: Python<'_>,
     world: PyRef<'_, PyGridWorld>,
     policy: Vec<i64>,
     rollouts: Option<usize>,
     seed: u64,
+    horizon: Option<HorizonArg>,
 ) -> PyResult<PyEvaluation> {
     let world = world.world.clone();
     let policy = policy_from(policy)?;
+    let horizon = match horizon {
+        None => Horizon::Infinite,
+        Some(HorizonArg::Name(name)) if name == "limit" => Horizon::Limit,
+        Some(HorizonArg::Name(name)) => {
+            return Err(invalid(py, format!("invalid horizon {name:?}: use \"limit\", a step limit or None")));
+        }
+        Some(HorizonArg::Steps(n)) => match usize::try_from(n) {
+            Ok(n) if n >= 1 => Horizon::Steps(n),
+            _ => return Err(invalid(py, format!("invalid horizon {n}: a step limit must be at least 1"))),
+        },
+    };
+    if rollouts.is_some() && horizon != Horizon::Limit {
+        return Err(invalid(py, "a Monte-Carlo evaluation runs to the world's step limit: leave horizon=\"limit\""));
+    }
     let inner = py
         .detach(|| match rollouts {
-            None => eirl_rl::evaluate_exact(&world, &policy),
+            None => eirl_rl::evaluate_exact_with(&world, &policy, horizon),
             Some(n) => eirl_rl::evaluate_monte_carlo(&world, &policy, n, seed),
         })
         .map_err(rl_err)?;
@@ -377,6 +504,7 @@ fn rollout(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyQLearning>()?;
     m.add_class::<PyEvaluation>()?;
+    m.add_class::<PyValueIteration>()?;
     m.add_function(wrap_pyfunction!(astar, m)?)?;
     m.add_function(wrap_pyfunction!(astar_policy, m)?)?;
     m.add_function(wrap_pyfunction!(count_shortest_paths, m)?)?;
