@@ -229,6 +229,10 @@ pub fn q_learning(
         .collect();
     let (alpha, gamma) = (params.alpha, params.gamma);
     let mut q = vec![[0.0f64; 4]; n];
+    // `greedy[s] = argmax_row(&q[s])`, kept up to date after each update of row `s`, so that the
+    // next step's action does not wait on four loads and a comparison tree (same actions, same
+    // numbers: it is the same argmax, computed earlier).
+    let mut greedy = vec![0u8; n];
     let mut tried = vec![0u8; n];
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     let start = map.start();
@@ -247,7 +251,7 @@ pub fn q_learning(
                 Some(a) => a,
                 None => {
                     let x = u64::from(rng.next_u32());
-                    if x < thr { (x & 3) as usize } else { argmax_row(row) }
+                    if x < thr { (x & 3) as usize } else { usize::from(greedy[s]) }
                 }
             };
             let edge = single[s][a];
@@ -266,6 +270,7 @@ pub fn q_learning(
             };
             let qa = &mut q[s][a];
             *qa += alpha * (target - *qa);
+            greedy[s] = argmax_row(&q[s]) as u8;
             tried[s] |= 1 << a;
             steps += 1;
             s = s_next;
