@@ -101,6 +101,18 @@ pub enum Error {
         /// The limit.
         limit: u128,
     },
+    /// The sparse model of a map would have too many entries to index.
+    #[error(
+        "the transition model of a {n_states}-state map needs up to {entries} entries ({bytes} bytes): over the 2^32 entries it can index; use a smaller map"
+    )]
+    ModelTooLarge {
+        /// The number of states.
+        n_states: usize,
+        /// The entries it could need.
+        entries: u128,
+        /// The bytes they could need.
+        bytes: u128,
+    },
     /// `step` called before `reset`.
     #[error("the environment must be reset before the first step")]
     NotReset,

@@ -24,34 +24,66 @@ use crate::map::{Action, GridMap};
 #[derive(Debug, Clone, PartialEq)]
 pub struct TransitionModel {
     n_states: usize,
-    offsets: Vec<usize>,
+    /// Row `sa` is `offsets[sa]..offsets[sa + 1]`; `u32` halves them (the entry count is checked
+    /// to fit before anything is allocated).
+    offsets: Vec<u32>,
     next: Vec<u32>,
     prob: Vec<f64>,
-    cumulative: Vec<f64>,
 }
 
-/// The index of the first cumulative probability above `u`: the number of entries `≤ u`,
-/// counted without an early exit so that the draw costs no branch misprediction (rows hold at
-/// most a few entries). The last entry is `+∞`, so for `u < 1` the count stays inside the row;
-/// it is clamped to the last entry for any other `u`.
+/// The most entries a row can hold under `dynamics`: the intended move (or three under slip),
+/// each followed by the cell itself and its four neighbours under wind (a slippery windy row
+/// covers at most 11 distinct cells: the three move targets, the start cell and seven cells two
+/// steps away).
+fn row_bound(dynamics: &Dynamics) -> usize {
+    match (dynamics.slippery, dynamics.wind > 0.0) {
+        (false, false) => 1,
+        (false, true) => 5,
+        (true, false) => 3,
+        (true, true) => 11,
+    }
+}
+
+/// The index of the first cumulative probability above `u`: the number of partial sums
+/// `p_0 + … + p_k ≤ u` for `k` below the last entry, counted without an early exit so that the
+/// draw costs no branch misprediction (rows hold at most a few entries), so the count stays
+/// inside the row whatever `u`. The partial sums are accumulated in row order, the same sums a
+/// stored cumulative table would hold, so every draw lands where it always did.
 #[inline]
-fn cdf_index(cum: &[f64], u: f64) -> usize {
-    let i = cum.iter().map(|&c| usize::from(u >= c)).sum::<usize>();
-    i.min(cum.len().saturating_sub(1))
+fn cdf_index(prob: &[f64], u: f64) -> usize {
+    let mut acc = 0.0;
+    let mut i = 0;
+    for &p in &prob[..prob.len().saturating_sub(1)] {
+        acc += p;
+        i += usize::from(u >= acc);
+    }
+    i
 }
 
 impl TransitionModel {
     /// Builds the model of `map` under `dynamics`.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] when the dynamics' probabilities are out of range.
+    /// [`Error::InvalidParameter`] when the dynamics' probabilities are out of range;
+    /// [`Error::ModelTooLarge`] before anything is allocated when the model's entries could not
+    /// be indexed by `u32` (over 4·2³² entries: a map of about 10⁸ cells with slip and wind).
     pub fn new(map: &GridMap, dynamics: &Dynamics) -> Result<Self> {
         dynamics.check()?;
         let n = map.n_states();
+        let bound = (n as u128) * 4 * row_bound(dynamics) as u128;
+        if bound > u128::from(u32::MAX) {
+            return Err(Error::ModelTooLarge {
+                n_states: n,
+                entries: bound,
+                bytes: bound * 12 + (n as u128) * 16,
+            });
+        }
         let mut offsets = Vec::with_capacity(n * 4 + 1);
-        let mut next = Vec::with_capacity(n * 4 * 5);
-        let mut prob = Vec::with_capacity(n * 4 * 5);
-        offsets.push(0);
+        // The bound, trimmed at the end: a large allocation shrinks in place, while growing by
+        // doubling would hold two copies at its peak.
+        let mut next = Vec::with_capacity(bound as usize);
+        let mut prob = Vec::with_capacity(bound as usize);
+        offsets.push(0u32);
         let mut row: Vec<(u32, f64)> = Vec::with_capacity(16);
         let fail = (1.0 - dynamics.success_rate) / 2.0;
         for s in 0..n {
@@ -102,22 +134,18 @@ impl TransitionModel {
                     next.push(t);
                     prob.push(p);
                 }
-                offsets.push(next.len());
+                offsets.push(next.len() as u32);
             }
         }
-        let mut cumulative = Vec::with_capacity(prob.len());
-        for sa in 0..n * 4 {
-            let mut acc = 0.0;
-            for &p in &prob[offsets[sa]..offsets[sa + 1]] {
-                acc += p;
-                cumulative.push(acc);
-            }
-            // Guard against rounding: the last entry always catches u < 1.
-            if let Some(last) = cumulative.last_mut() {
-                *last = f64::INFINITY;
-            }
-        }
-        Ok(Self { n_states: n, offsets, next, prob, cumulative })
+        next.shrink_to_fit();
+        prob.shrink_to_fit();
+        Ok(Self { n_states: n, offsets, next, prob })
+    }
+
+    /// Bytes held by the model: `16` per state for the row offsets and `12` per entry (a `u32`
+    /// next state and an `f64` probability).
+    pub fn bytes(&self) -> usize {
+        self.offsets.capacity() * 4 + self.next.capacity() * 4 + self.prob.capacity() * 8
     }
 
     /// Number of states.
@@ -135,25 +163,23 @@ impl TransitionModel {
     #[inline]
     pub fn row(&self, s: usize, a: usize) -> (&[u32], &[f64]) {
         let sa = s * 4 + a;
-        let (lo, hi) = (self.offsets[sa], self.offsets[sa + 1]);
+        let (lo, hi) = (self.offsets[sa] as usize, self.offsets[sa + 1] as usize);
         (&self.next[lo..hi], &self.prob[lo..hi])
     }
 
     /// The next state for `(s, a)` given a uniform draw `u ∈ [0, 1)` (inverse CDF over the row).
     #[inline]
     pub fn sample(&self, s: usize, a: usize, u: f64) -> usize {
-        let sa = s * 4 + a;
-        let lo = self.offsets[sa];
-        self.next[lo + cdf_index(&self.cumulative[lo..self.offsets[sa + 1]], u)] as usize
+        let (next, prob) = self.row(s, a);
+        next[cdf_index(prob, u)] as usize
     }
 
     /// As [`TransitionModel::sample`], also returning the probability of the state drawn.
     #[inline]
     pub fn sample_with_prob(&self, s: usize, a: usize, u: f64) -> (usize, f64) {
-        let sa = s * 4 + a;
-        let lo = self.offsets[sa];
-        let i = lo + cdf_index(&self.cumulative[lo..self.offsets[sa + 1]], u);
-        (self.next[i] as usize, self.prob[i])
+        let (next, prob) = self.row(s, a);
+        let i = cdf_index(prob, u);
+        (next[i] as usize, prob[i])
     }
 
     /// The probability `T[s, a, s']`.
