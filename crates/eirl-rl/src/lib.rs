@@ -39,6 +39,7 @@ mod policy;
 mod q_learning;
 mod reward;
 mod shortest_paths;
+mod sparse;
 mod value_iteration;
 
 pub use astar::{
@@ -46,10 +47,13 @@ pub use astar::{
 };
 pub use error::{Error, Result};
 pub use evaluation::{
-    Evaluation, MASS_CUTOFF, Outcome, Trajectory, check_policy, evaluate_exact, evaluate_monte_carlo, rollout,
+    Evaluation, Horizon, MASS_CUTOFF, Outcome, SOLVE_TOL, Trajectory, check_policy, evaluate_exact,
+    evaluate_exact_with, evaluate_monte_carlo, rollout,
 };
 pub use policy::greedy_policy;
 pub use q_learning::{Behaviour, Epsilon, QLearning, QParams, q_learning};
 pub use reward::Reward;
 pub use shortest_paths::{bfs_distance, count_shortest_paths, enumerate_shortest_paths};
-pub use value_iteration::{ValueIteration, ViParams, value_iteration};
+pub use value_iteration::{
+    SweepOrder, ValueIteration, ViOptions, ViParams, ViSolver, value_iteration, value_iteration_with,
+};
