@@ -154,3 +154,13 @@ def test_the_python_example_of_the_docs_runs(capsys: pytest.CaptureFixture[str])
     for code in blocks:
         exec(compile(code, str(docs), "exec"), {})
     assert "risk_vs_astar" in capsys.readouterr().out
+
+
+def test_training_maps_are_pooled_and_must_be_held_out() -> None:
+    res = eirl.transfer(["random:8:0.8:410"], train_maps=["random:8:0.8:600-601"], **dict(FAST, channels=[]))
+    eirl_r = res.source["rewards"][0]
+    assert eirl_r["source_maps"] == 3 and eirl_r["trajectories"] == 150
+    assert eirl_r["source_length"] == 14  # the 8x8's: one time scale whatever the training maps
+    assert res.source["rewards"][2]["source_maps"] == 1  # one-hot features exist per map only
+    with pytest.raises(ValueError, match="also a target map"):
+        eirl.transfer(["random:8:0.8:600"], train_maps=["random:8:0.8:600-601"], **dict(FAST, channels=[]))

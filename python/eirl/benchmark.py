@@ -220,6 +220,7 @@ def transfer(
     *,
     demos: eirl.Demonstrations | None = None,
     source_map: str = "8x8",
+    train_maps: Sequence[str] = (),
     method: str = "max-margin",
     horizon: str = "time_scaled",
     channels: Sequence[dict[str, Any]] | None = None,
@@ -235,6 +236,8 @@ def transfer(
     """Runs the transfer benchmark and returns its typed result.
 
     ``maps``: specs (``random:N:p:SEED``, ``random:N:p:A-B``, a built-in name or a map file);
+    ``train_maps``: more maps the simulated operators demonstrate on, pooled with ``source_map``
+    (disjoint from ``maps``);
     ``demos``: learn from these demonstrations (on ``source_map``) instead of the simulated
     operators; ``channels``: the accuracy sweep (default :func:`decoder_channels` of ``decoder``;
     ``[]`` skips it); ``horizon``: ``time_scaled`` (default, the rule of ARCHITECTURE.md) or
@@ -255,7 +258,11 @@ def transfer(
     specs = expand_maps(maps)
     t0 = time.perf_counter()
     sweep = list(decoder_channels(decoder) if channels is None else channels)
-    source_cfg = {"map": source_map, "method": method, "seed": seed}
+    train = expand_maps(train_maps) if train_maps else []
+    overlap = sorted(set(train) & set(specs))
+    if overlap:
+        raise ValueError(f"training map {overlap[0]} is also a target map: the benchmark needs held-out maps")
+    source_cfg = {"map": source_map, "train_maps": train, "method": method, "seed": seed}
     channel = {"name": "file"} if demos is not None else {"name": "perfect"}
     src = json.loads(_eirl.transfer_learn(json.dumps(source_cfg), json.dumps(channel), json.dumps(sweep), demos))
     t_learn = time.perf_counter() - t0
@@ -287,6 +294,7 @@ def transfer(
         "map_count": len(specs),
         "winds": list(winds),
         "source_map": source_map,
+        "train_maps": list(train_maps),
         "demos": "file" if demos is not None else "simulated operators (5 x 10, the demo's protocol, perfect channel)",
         "method": method,
         "horizon": horizon,
@@ -553,6 +561,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--winds", type=stages.parse_winds, default=DEFAULT_WINDS, help="wind levels (default 0,0.1,0.2,0.3)")
     p.add_argument("--demos", type=Path, help="learn from this demonstration set (MCAP) on --source-map")
     p.add_argument("--source-map", default="8x8", help="the map the demonstrations are on (default 8x8)")
+    p.add_argument("--train-maps", nargs="+", default=[],
+                   help="more maps the simulated operators demonstrate on, pooled with --source-map (specs)")  # fmt: skip
     p.add_argument("--method", choices=("max-margin", "projection"), default="max-margin", help="reward method")
     p.add_argument("--horizon", choices=HORIZONS, default="time_scaled",
                    help="planning rule on a target map (default time_scaled; fixed: the paper's γ = 0.9; "
@@ -596,6 +606,7 @@ def run(args: argparse.Namespace) -> int:
         args.winds,
         demos=demos,
         source_map=args.source_map,
+        train_maps=args.train_maps,
         method=args.method,
         horizon=args.horizon,
         channels=[] if args.no_channels else None,

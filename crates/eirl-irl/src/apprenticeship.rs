@@ -239,26 +239,91 @@ pub fn apprenticeship(
     mu_expert: &[f64],
     params: &ApprenticeshipParams,
 ) -> Result<ApprenticeshipReport> {
+    apprenticeship_pooled(&[PooledMap { world, features, weight: 1.0 }], mu_expert, params)
+}
+
+/// One map of [`apprenticeship_pooled`]: its world, its features (the same `k` on every map) and
+/// its weight in the pooled `μ`.
+#[derive(Debug, Clone, Copy)]
+pub struct PooledMap<'a> {
+    /// The world.
+    pub world: &'a GridWorld,
+    /// Its state features.
+    pub features: &'a Features,
+    /// Its weight `ω_m ≥ 0` (e.g. its share of the expert trajectories).
+    pub weight: f64,
+}
+
+/// Apprenticeship learning over several maps at once: one `w` for all, the learner's
+/// `μ(w) = Σ_m ω_m μ_m(π_m)` with `π_m` optimal for `wᵀφ` on map `m`, against the pooled
+/// `μ_E = Σ_m ω_m μ_{E,m}`. With one map of weight 1 it is [`apprenticeship`]. Each policy of the
+/// report is the concatenation of the maps' policies, in order.
+///
+/// # Errors
+/// As [`apprenticeship`]; [`Error::InvalidParameter`] for no map, or a negative, non-finite or
+/// all-zero weight; [`Error::BadFeatures`] when the maps' `k` differ.
+pub fn apprenticeship_pooled(
+    maps: &[PooledMap<'_>],
+    mu_expert: &[f64],
+    params: &ApprenticeshipParams,
+) -> Result<ApprenticeshipReport> {
     let start = Instant::now();
     params.check()?;
-    features.check_map(world.map())?;
-    features.check_vector("expert feature expectations", mu_expert)?;
-    let k = features.k();
+    let Some(first) = maps.first() else {
+        return Err(Error::InvalidParameter {
+            name: "maps",
+            value: "[]".into(),
+            why: "at least one map is needed",
+        });
+    };
+    let k = first.features.k();
+    for m in maps {
+        m.features.check_map(m.world.map())?;
+        if m.features.k() != k {
+            return Err(Error::BadFeatures {
+                what: "pooled features",
+                why: format!("{} features on one map, {k} on another", m.features.k()),
+            });
+        }
+        if !(m.weight >= 0.0 && m.weight.is_finite()) {
+            return Err(Error::InvalidParameter {
+                name: "weight",
+                value: m.weight.to_string(),
+                why: "a map's weight must be finite and non-negative",
+            });
+        }
+    }
+    if maps.iter().all(|m| m.weight == 0.0) {
+        return Err(Error::InvalidParameter {
+            name: "weight",
+            value: "0".into(),
+            why: "some map needs a positive weight",
+        });
+    }
+    first.features.check_vector("expert feature expectations", mu_expert)?;
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     let mut w0: Vec<f64> = (0..k).map(|_| rng.random::<f64>() * 2.0 - 1.0).collect();
     let norm = w0.iter().map(|x| x * x).sum::<f64>().sqrt().max(f64::MIN_POSITIVE);
     w0.iter_mut().for_each(|x| *x /= norm);
 
     let (mut inner_times, mut mu_times) = (Vec::new(), Vec::new());
-    let mut values = None;
+    let mut values: Vec<Option<Vec<f64>>> = vec![None; maps.len()];
     let mut step = |w: &[f64], inner_times: &mut Vec<f64>| -> Result<(Vec<u8>, Vec<f64>)> {
-        let t0 = Instant::now();
-        let reward = features.state_reward(w)?;
-        let pi = solve_inner(world, &reward, params, &mut values)?;
-        inner_times.push(t0.elapsed().as_secs_f64());
-        let t1 = Instant::now();
-        let mu = feature_expectations(world, features, Policy::Deterministic(&pi), params.gamma)?;
-        mu_times.push(t1.elapsed().as_secs_f64());
+        let (mut pi, mut mu) = (Vec::new(), vec![0.0; k]);
+        let (mut t_inner, mut t_mu) = (0.0, 0.0);
+        for (m, v) in maps.iter().zip(values.iter_mut()) {
+            let t0 = Instant::now();
+            let reward = m.features.state_reward(w)?;
+            let p = solve_inner(m.world, &reward, params, v)?;
+            t_inner += t0.elapsed().as_secs_f64();
+            let t1 = Instant::now();
+            let mu_m = feature_expectations(m.world, m.features, Policy::Deterministic(&p), params.gamma)?;
+            t_mu += t1.elapsed().as_secs_f64();
+            mu.iter_mut().zip(&mu_m).for_each(|(a, b)| *a += m.weight * b);
+            pi.extend_from_slice(&p);
+        }
+        inner_times.push(t_inner);
+        mu_times.push(t_mu);
         Ok((pi, mu))
     };
     let (pi0, mu0) = step(&w0, &mut inner_times)?;

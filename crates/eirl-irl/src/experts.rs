@@ -6,7 +6,8 @@ use crate::error::{Error, Result};
 use eirl_gridworld::{Dynamics, GridWorld};
 
 /// Which rule chose an expert set ([`expert_set`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+/// Ordered from the strictest to the most relaxed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ExpertRule {
     /// Reached the goal, no wind push, shortest length (method.md §8).

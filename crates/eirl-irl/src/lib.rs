@@ -46,7 +46,8 @@ pub mod transfer;
 mod voting;
 
 pub use apprenticeship::{
-    ApprenticeshipParams, ApprenticeshipReport, InnerSolver, Method, Status, apprenticeship,
+    ApprenticeshipParams, ApprenticeshipReport, InnerSolver, Method, PooledMap, Status, apprenticeship,
+    apprenticeship_pooled,
 };
 pub use channel::{Command, CommandChannel, ConfusionChannel, PerfectChannel};
 pub use demonstrations::{DemoStep, Demonstrations, Trajectory, TrajectoryMeta};

@@ -103,3 +103,26 @@ fn per_map_invariants_hold() {
     assert_eq!(s.targets.len(), 7);
     assert!(s.channels.contains_key("0.6"));
 }
+
+#[test]
+fn pooling_a_map_with_itself_learns_what_the_map_alone_does() {
+    use eirl_irl::{
+        ApprenticeshipParams, Demonstrations, Features, PooledMap, apprenticeship, apprenticeship_pooled,
+    };
+    let world = GridWorld::deterministic(GridMap::builtin("8x8").unwrap()).unwrap();
+    let demos = Demonstrations::from_actions(&world, &["RRRRRRRDDDDDDD", "RRRRRRDRDDDDDD"]).unwrap();
+    let phi = Features::default_for(world.map());
+    let mu = eirl_irl::empirical_expectations(&phi, &demos.trajectories, 0.9).unwrap();
+    let params = ApprenticeshipParams::default();
+    let alone = apprenticeship(&world, &phi, &mu, &params).unwrap();
+    let half = PooledMap { world: &world, features: &phi, weight: 0.5 };
+    let pooled = apprenticeship_pooled(&[half, half], &mu, &params).unwrap();
+    assert_eq!(pooled.iterations, alone.iterations);
+    for (a, b) in pooled.w().iter().zip(alone.w()) {
+        assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+    }
+    assert_eq!(pooled.policy().len(), 2 * world.n_states());
+    assert!(apprenticeship_pooled(&[], &mu, &params).is_err());
+    let zero = PooledMap { weight: 0.0, ..half };
+    assert!(apprenticeship_pooled(&[zero], &mu, &params).is_err());
+}

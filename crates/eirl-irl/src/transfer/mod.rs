@@ -41,7 +41,7 @@ mod stats;
 pub use spec::{MAX_MAPS, MAX_SIDE, expand_map_spec, load_map_spec};
 pub use stats::{Interval, MethodSummary, Paired, SizeSummary, Summary, Target, WindSummary, summarize};
 
-use crate::apprenticeship::{ApprenticeshipParams, Method, apprenticeship};
+use crate::apprenticeship::{ApprenticeshipParams, Method, PooledMap, apprenticeship_pooled};
 use crate::channel::{CommandChannel, ConfusionChannel, PerfectChannel};
 use crate::demonstrations::Demonstrations;
 use crate::error::{Error, Result};
@@ -181,6 +181,8 @@ impl ChannelSpec {
 pub struct SourceConfig {
     /// The map they demonstrate on. Default `"8x8"`.
     pub map: String,
+    /// More maps they demonstrate on, pooled with `map` (specs; ranges expanded). Default none.
+    pub train_maps: Vec<String>,
     /// Operators. Default 5.
     pub operators: usize,
     /// Trials each. Default 10.
@@ -211,6 +213,7 @@ impl Default for SourceConfig {
     fn default() -> Self {
         Self {
             map: "8x8".into(),
+            train_maps: Vec::new(),
             operators: 5,
             trials: 10,
             windy_trials: 6,
@@ -247,9 +250,12 @@ pub struct LearnedReward {
     pub features: FeatureKind,
     /// The weights.
     pub w: Vec<f64>,
-    /// The source map's rows.
+    /// The (first) source map's rows.
     pub source_map: Vec<String>,
-    /// The source map's shortest path `L₀`.
+    /// How many source maps the reward was learned on (those with an expert set).
+    #[serde(default = "one")]
+    pub source_maps: usize,
+    /// The first source map's shortest path `L₀`.
     pub source_length: usize,
     /// Discount of the learning `γ₀`.
     pub gamma: f64,
@@ -328,13 +334,56 @@ pub fn learn_from_demos(
     features: FeatureKind,
     cfg: &SourceConfig,
 ) -> Result<LearnedReward> {
+    learn_pooled(name, &[(world.clone(), demos.clone())], features, cfg)
+}
+
+/// Learns one reward from demonstrations on several maps ([`crate::apprenticeship_pooled`]):
+/// each map's expert set by [`expert_set`], weighted by its share of the experts; a map whose
+/// demonstrations never reach the goal is left out (counted in `trajectories`, not `experts`).
+/// One-hot features exist only per map, so a one-hot reward uses the first map alone. The source
+/// length `L₀` of the planning rule is the first map's shortest path (the operators' reference
+/// map: the same time scale for every method of the benchmark, whatever the training maps).
+///
+/// # Errors
+/// [`Error::NoDemonstrations`] when no map has a trajectory at the goal; apprenticeship errors.
+pub fn learn_pooled(
+    name: &str,
+    sources: &[(GridWorld, Demonstrations)],
+    features: FeatureKind,
+    cfg: &SourceConfig,
+) -> Result<LearnedReward> {
     let method: Method = cfg.method.parse()?;
-    let set = expert_set(world, demos, cfg.min_qualified)?;
-    let phi = match features {
-        FeatureKind::Default => Features::default_for(world.map()),
-        FeatureKind::OneHot => Features::one_hot(world.map()),
+    let used = if features == FeatureKind::OneHot { &sources[..sources.len().min(1)] } else { sources };
+    let mut sets = Vec::new();
+    let mut last_err = None;
+    for (world, demos) in used {
+        match expert_set(world, demos, cfg.min_qualified) {
+            Ok(set) => sets.push((world, set)),
+            Err(e @ Error::NoDemonstrations { .. }) => last_err = Some(e),
+            Err(e) => return Err(e),
+        }
+    }
+    if sets.is_empty() {
+        return Err(last_err.unwrap_or(Error::NoDemonstrations { why: "no source map was given" }));
+    }
+    let total: usize = sets.iter().map(|(_, s)| s.demos.len()).sum();
+    let phis: Vec<Features> = sets
+        .iter()
+        .map(|(w, _)| match features {
+            FeatureKind::Default => Features::default_for(w.map()),
+            FeatureKind::OneHot => Features::one_hot(w.map()),
+        })
+        .collect();
+    let weights: Vec<f64> = sets.iter().map(|(_, s)| s.demos.len() as f64 / total as f64).collect();
+    let pooled_mu = |phis: &[Features]| -> Result<Vec<f64>> {
+        let mut mu = vec![0.0; phis[0].k()];
+        for ((phi, (_, set)), wt) in phis.iter().zip(&sets).zip(&weights) {
+            let m = empirical_expectations(phi, &set.demos.trajectories, cfg.gamma)?;
+            mu.iter_mut().zip(&m).for_each(|(a, b)| *a += wt * b);
+        }
+        Ok(mu)
     };
-    let mu_e = empirical_expectations(&phi, &set.demos.trajectories, cfg.gamma)?;
+    let mu_e = pooled_mu(&phis)?;
     let params = ApprenticeshipParams {
         method,
         gamma: cfg.gamma,
@@ -343,24 +392,32 @@ pub fn learn_from_demos(
         seed: cfg.seed,
         ..Default::default()
     };
-    let report = apprenticeship(&set.world, &phi, &mu_e, &params)?;
-    let mu_default =
-        empirical_expectations(&Features::default_for(world.map()), &set.demos.trajectories, cfg.gamma)?;
+    let maps: Vec<PooledMap<'_>> = sets
+        .iter()
+        .zip(&phis)
+        .zip(&weights)
+        .map(|(((_, set), phi), &weight)| PooledMap { world: &set.world, features: phi, weight })
+        .collect();
+    let report = apprenticeship_pooled(&maps, &mu_e, &params)?;
+    let defaults: Vec<Features> = sets.iter().map(|(w, _)| Features::default_for(w.map())).collect();
+    let all_demos =
+        Demonstrations::new(used.iter().flat_map(|(_, d)| d.trajectories.iter().cloned()).collect());
     Ok(LearnedReward {
         name: name.into(),
         features,
         w: report.w().to_vec(),
-        source_map: world.map().to_rows(),
-        source_length: bfs_distance(world.map()).unwrap_or(1),
+        source_map: sets[0].0.map().to_rows(),
+        source_maps: sets.len(),
+        source_length: bfs_distance(sets[0].0.map()).unwrap_or(1),
         gamma: cfg.gamma,
         channel: "file".into(),
         risk_penalty: None,
-        trajectories: demos.len(),
-        experts: set.demos.len(),
-        strict: set.strict,
-        rule: set.rule,
-        executed_accuracy: executed_accuracy(demos),
-        mu_expert: mu_default,
+        trajectories: all_demos.len(),
+        experts: total,
+        strict: sets.iter().map(|(_, s)| s.strict).sum(),
+        rule: sets.iter().map(|(_, s)| s.rule).max().unwrap_or(ExpertRule::Strict),
+        executed_accuracy: executed_accuracy(&all_demos),
+        mu_expert: pooled_mu(&defaults)?,
         mu_error: None,
         status: report.status.as_str().into(),
         iterations: report.iterations,
@@ -368,7 +425,8 @@ pub fn learn_from_demos(
 }
 
 /// The demonstrations of the simulated operators of `cfg` with risk penalty `risk_penalty`
-/// through `channel`, on the wind-free source world.
+/// through `channel`, on each source map (`cfg.map`, then `cfg.train_maps`), wind-free worlds;
+/// map `i` uses the protocol seed `cfg.seed + i`.
 ///
 /// # Errors
 /// A bad map, channel or protocol parameter.
@@ -376,28 +434,38 @@ pub fn operator_demos(
     cfg: &SourceConfig,
     risk_penalty: f64,
     channel: &ChannelSpec,
-) -> Result<(GridWorld, Demonstrations)> {
-    let world = GridWorld::deterministic(load_map_spec(&cfg.map)?)?;
+) -> Result<Vec<(GridWorld, Demonstrations)>> {
+    let mut specs = vec![cfg.map.clone()];
+    for t in &cfg.train_maps {
+        specs.extend(expand_map_spec(t)?);
+    }
     let model =
         OperatorModel { gamma: cfg.gamma, ..OperatorModel::risk_averse(risk_penalty, cfg.temperature) };
-    let params = ProtocolParams {
-        operators: cfg.operators,
-        trials: cfg.trials,
-        windy_trials: cfg.windy_trials,
-        wind: cfg.wind,
-        seed: cfg.seed,
-        ..Default::default()
-    };
-    let mut ch = channel.build()?;
-    let demos = simulate_operators(&world, &model, &mut ch, &params)?;
-    Ok((world, demos))
+    specs
+        .iter()
+        .enumerate()
+        .map(|(i, spec)| {
+            let world = GridWorld::deterministic(load_map_spec(spec)?)?;
+            let params = ProtocolParams {
+                operators: cfg.operators,
+                trials: cfg.trials,
+                windy_trials: cfg.windy_trials,
+                wind: cfg.wind,
+                seed: cfg.seed.wrapping_add(i as u64),
+                ..Default::default()
+            };
+            let mut ch = channel.build()?;
+            let demos = simulate_operators(&world, &model, &mut ch, &params)?;
+            Ok((world, demos))
+        })
+        .collect()
 }
 
 /// Learns a reward from the simulated operators of `cfg` (risk penalty `risk_penalty`) through
-/// `channel`.
+/// `channel`, pooled over the source maps.
 ///
 /// # Errors
-/// As [`operator_demos`] and [`learn_from_demos`].
+/// As [`operator_demos`] and [`learn_pooled`].
 pub fn learn_from_operators(
     name: &str,
     cfg: &SourceConfig,
@@ -405,8 +473,8 @@ pub fn learn_from_operators(
     channel: &ChannelSpec,
     features: FeatureKind,
 ) -> Result<LearnedReward> {
-    let (world, demos) = operator_demos(cfg, risk_penalty, channel)?;
-    let mut r = learn_from_demos(name, &world, &demos, features, cfg)?;
+    let sources = operator_demos(cfg, risk_penalty, channel)?;
+    let mut r = learn_pooled(name, &sources, features, cfg)?;
     r.channel = channel.name.clone();
     r.risk_penalty = Some(risk_penalty);
     Ok(r)
@@ -443,9 +511,12 @@ pub fn learn_channels(cfg: &SourceConfig, channels: &[ChannelSpec]) -> Result<Ve
     channels
         .iter()
         .map(|ch| {
-            let (world, demos) = operator_demos(cfg, cfg.risk_penalty, ch)?;
-            let acc = executed_accuracy(&demos);
-            match learn_from_demos(&ch.name, &world, &demos, FeatureKind::Default, cfg) {
+            let sources = operator_demos(cfg, cfg.risk_penalty, ch)?;
+            let all = Demonstrations::new(
+                sources.iter().flat_map(|(_, d)| d.trajectories.iter().cloned()).collect(),
+            );
+            let (acc, n) = (executed_accuracy(&all), all.len());
+            match learn_pooled(&ch.name, &sources, FeatureKind::Default, cfg) {
                 Ok(mut r) => {
                     r.channel = ch.name.clone();
                     r.risk_penalty = Some(cfg.risk_penalty);
@@ -459,7 +530,7 @@ pub fn learn_channels(cfg: &SourceConfig, channels: &[ChannelSpec]) -> Result<Ve
                     Ok(ChannelOutcome {
                         channel: ch.clone(),
                         reward: Some(r),
-                        trajectories: demos.len(),
+                        trajectories: n,
                         executed_accuracy: acc,
                         note: None,
                     })
@@ -467,7 +538,7 @@ pub fn learn_channels(cfg: &SourceConfig, channels: &[ChannelSpec]) -> Result<Ve
                 Err(e @ Error::NoDemonstrations { .. }) => Ok(ChannelOutcome {
                     channel: ch.clone(),
                     reward: None,
-                    trajectories: demos.len(),
+                    trajectories: n,
                     executed_accuracy: acc,
                     note: Some(e.to_string()),
                 }),
@@ -502,7 +573,7 @@ pub fn learn_source(
     demos: Option<&Demonstrations>,
     channels: &[ChannelSpec],
 ) -> Result<SourceReport> {
-    let (world, demos) = match demos {
+    let sources = match demos {
         Some(d) => {
             let world = GridWorld::deterministic(load_map_spec(&cfg.map)?)?;
             let wind = d.trajectories.iter().map(|t| t.meta.wind).fold(0.0, f64::max);
@@ -512,7 +583,11 @@ pub fn learn_source(
                 world.clone()
             };
             d.validate(&check)?;
-            (world, d.clone())
+            let mut sources = vec![(world, d.clone())];
+            if !cfg.train_maps.is_empty() {
+                sources.extend(operator_demos(cfg, cfg.risk_penalty, channel)?.into_iter().skip(1));
+            }
+            sources
         }
         None => operator_demos(cfg, cfg.risk_penalty, channel)?,
     };
@@ -524,8 +599,8 @@ pub fn learn_source(
         }
         r
     };
-    let eirl = tag(learn_from_demos("eirl", &world, &demos, FeatureKind::Default, cfg)?);
-    let onehot = tag(learn_from_demos("onehot", &world, &demos, FeatureKind::OneHot, cfg)?);
+    let eirl = tag(learn_pooled("eirl", &sources, FeatureKind::Default, cfg)?);
+    let onehot = tag(learn_pooled("onehot", &sources, FeatureKind::OneHot, cfg)?);
     let neutral_channel = if from_file { ChannelSpec::perfect() } else { channel.clone() };
     let neutral = learn_from_operators("risk_neutral", cfg, 0.0, &neutral_channel, FeatureKind::Default)?;
     let channels = learn_channels(cfg, channels)?;
@@ -559,6 +634,10 @@ pub struct MapSetup {
     /// Keep each method's path in the report. Default true.
     #[serde(default = "default_true")]
     pub paths: bool,
+}
+
+fn one() -> usize {
+    1
 }
 
 fn default_winds() -> Vec<f64> {
