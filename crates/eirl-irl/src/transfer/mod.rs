@@ -52,8 +52,8 @@ use crate::operators::{OperatorModel, OperatorReward, ProtocolParams, simulate_o
 use crate::voting::Voting;
 use eirl_gridworld::{Action, Dynamics, GridMap, GridWorld, RewardSchedule};
 use eirl_rl::{
-    AstarOptions, Epsilon, QParams, Reward, ViParams, astar_policy_with, astar_with, bfs_distance,
-    evaluate_exact, q_learning, value_iteration,
+    AstarOptions, Epsilon, Evaluation, Horizon as EvalHorizon, QParams, Reward, ViParams, astar_policy_with,
+    astar_with, bfs_distance, evaluate_exact, evaluate_exact_with, q_learning, value_iteration,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -882,7 +882,7 @@ impl MapCtx {
         let span = self.v_star - self.v_uniform;
         let mut winds = BTreeMap::new();
         for (key, w) in &self.winds {
-            let ev = self.time("wind_evaluation", || evaluate_exact(w, policy))?;
+            let ev = self.time("wind_evaluation", || wind_evaluation(w, policy))?;
             winds.insert(
                 key.clone(),
                 WindReport {
@@ -909,6 +909,21 @@ impl MapCtx {
             seeds: None,
         })
     }
+}
+
+/// The exact evaluation of the benchmark. Under wind the absorbing chain is solved without a
+/// step limit (the world's limit, `2·S` cells on large maps, only makes a wandering policy cost
+/// `O(limit · nnz)` to evaluate and binds on nothing that reaches the goal); a policy whose chain
+/// can stay on the ice forever (a deterministic cycle, or a trap) is evaluated with the world's
+/// step limit instead, so its risk stays finite and its truncation is counted.
+fn wind_evaluation(world: &GridWorld, policy: &[u8]) -> eirl_rl::Result<Evaluation> {
+    if world.dynamics().wind > 0.0 {
+        let ev = evaluate_exact_with(world, policy, EvalHorizon::Infinite)?;
+        if ev.truncation_rate == 0.0 && ev.mean_risk.is_finite() && ev.mean_steps.is_finite() {
+            return Ok(ev);
+        }
+    }
+    evaluate_exact(world, policy)
 }
 
 fn vi_policy(world: &GridWorld, r: &[f64], gamma: f64) -> Result<Vec<u8>> {
