@@ -6,8 +6,9 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip --disable-pip-version-check -q
 OUT ?= eirl-out
 CARGO_TEST_FLAGS ?= --workspace --exclude eirl-py
+FUZZ_CASES ?= 20000
 
-.PHONY: help demo test lint fmt rust-test bench-test wheel venv stubtest pytest bench clean
+.PHONY: help demo test lint fmt rust-test bench-test wheel venv stubtest pytest fuzz bench clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -47,6 +48,12 @@ stubtest: ## check the hand-written .pyi stubs against the built module
 
 pytest: ## the Python test suite (no test collected is a failure)
 	cd tests && ../$(PY) -m pytest -q -p no:cacheprovider .
+
+fuzz: wheel ## fuzz the map parser, MCAP reader and model loader longer (FUZZ_CASES cases each)
+	@start=$$(date +%s); \
+	EIRL_FUZZ_CASES=$(FUZZ_CASES) cargo test --release -p eirl-gridworld -p eirl-irl -p eirl-graph --test fuzz && \
+	cd tests && EIRL_HYPOTHESIS_EXAMPLES=$$(( $(FUZZ_CASES) / 10 )) ../$(PY) -m pytest -q -p no:cacheprovider test_properties.py && \
+	echo "make fuzz: $(FUZZ_CASES) proptest cases per Rust target, $$(( $(FUZZ_CASES) / 10 )) hypothesis examples per test, $$(( $$(date +%s) - start )) s"
 
 bench: ## criterion benches and the Python comparison benchmarks
 	cargo bench -p eirl-benches

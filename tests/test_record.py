@@ -75,10 +75,10 @@ def drive_pty(args: list[str], keys: list[bytes], cwd: Path, timeout: float = 60
             proc.wait()
         os.close(slave)
         os.close(master)
+        assert proc.stderr is not None
+        err = proc.stderr.read().decode()
+        proc.stderr.close()  # every descriptor closed, also when the run failed
     assert after == before, "eirl record left the terminal in another mode"
-    assert proc.stderr is not None
-    err = proc.stderr.read().decode()
-    proc.stderr.close()
     return rc, screen.decode("utf-8", "replace"), err
 
 

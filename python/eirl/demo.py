@@ -90,15 +90,15 @@ def add_parser(sub: Any) -> None:
     stages.add_out_args(p, "eirl-out")
     p.add_argument("--bonn", type=Path, help="Bonn EEG folder for the decoder channel (default: $EIRL_BONN_DIR)")
     p.add_argument("--wind", type=float, default=DEFAULTS["wind"], help="wind probability of the trials (0.1)")
-    p.add_argument("--seed", type=int, default=0, help="seed of every random step (default 0)")
+    p.add_argument("--seed", type=stages.seed_arg, default=0, help="seed of every random step (default 0)")
     p.add_argument("--demos", type=Path, help="use this demonstration set (MCAP) instead of simulated operators")
     p.add_argument("--decoder", type=Path, help="decoder model (default: the shipped one, see MODEL_GLOB)")
     p.add_argument("--channel", choices=("auto", "decoder", "confusion", "perfect"), default="auto",
                    help="command channel (auto: decoder with Bonn data, else confusion)")  # fmt: skip
-    p.add_argument("--votes", type=int, default=DEFAULTS["votes"],
+    p.add_argument("--votes", type=stages.count_arg(1), default=DEFAULTS["votes"],
                    help="decoded windows per command, the plurality class executed (default 5; 1 = the paper)")  # fmt: skip
-    p.add_argument("--episodes", type=int, default=stages.Q_DEFAULTS["episodes"], help="Q-learning episodes")
-    p.add_argument("--rollouts", type=int, default=DEFAULTS["rollouts"], help="Monte-Carlo rollouts per wind")
+    p.add_argument("--episodes", type=stages.count_arg(1), default=stages.Q_DEFAULTS["episodes"], help="Q-learning episodes")
+    p.add_argument("--rollouts", type=stages.count_arg(0), default=DEFAULTS["rollouts"], help="Monte-Carlo rollouts per wind")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=run)
 
@@ -544,6 +544,7 @@ def write_outputs(out_dir: Path, results: dict[str, Any], objs: dict[str, Any], 
 def run(args: argparse.Namespace) -> int:
     """Runs the demo: the pipeline, then the output folder, atomically."""
     stages.check_out_dir(args.out, args.force)
+    stages.require_module("matplotlib", "train", "eirl demo's report")
     log = Progress(args.quiet)
     results, objs = pipeline(args, log)
     with stages.atomic_dir(args.out, args.force) as tmp:

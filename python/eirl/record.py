@@ -410,8 +410,8 @@ def run(args: argparse.Namespace, stdin: TextIO | None = None, stdout: TextIO | 
     stdout = stdout or sys.stdout
     if args.trials is not None and args.trials < 1:
         raise RecordError(f"--trials {args.trials} must be at least 1")
-    if args.seed < 0:
-        raise RecordError(f"--seed {args.seed} must not be negative")
+    if not 0 <= args.seed < 2**63:
+        raise RecordError(f"--seed {args.seed} must be in 0..2**63-1")
     if not args.operator.strip():
         raise RecordError("--operator must not be empty")
     out: Path = args.out

@@ -103,6 +103,41 @@ def parse_winds(text: str) -> tuple[float, ...]:
     return winds
 
 
+def seed_arg(text: str) -> int:
+    """A ``--seed``: a whole number in 0..2**64 − 1 (every seed reaches Rust as a ``u64``)."""
+    try:
+        seed = int(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"invalid seed {text!r}: give a whole number") from e
+    if not 0 <= seed < 2**64:
+        raise argparse.ArgumentTypeError(f"seed {seed} is outside 0..2**64-1")
+    return seed
+
+
+def count_arg(low: int) -> Any:
+    """An argparse type: a whole number at least ``low`` and below 2**63 (a count such as
+    ``--episodes`` or ``--rollouts``; the size policy in ARCHITECTURE.md bounds the rest)."""
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(f"invalid count {text!r}: give a whole number") from e
+        if not low <= n < 2**63:
+            raise argparse.ArgumentTypeError(f"{n} is outside {low}..2**63-1")
+        return n
+
+    return parse
+
+
+def require_module(module: str, extra: str, what: str) -> None:
+    """Raises ``ImportError`` naming the extra that installs ``module`` when it is missing."""
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        raise ImportError(f"{what} needs {module}, from the `{extra}` extra: pip install 'eirl[{extra}]'")
+
+
 # ---- outputs ---------------------------------------------------------------------------------
 
 
@@ -398,8 +433,11 @@ def learn_reward(
 
 def state_reward_from_weights(grid: eirl.GridMap, weights: dict[str, Any]) -> np.ndarray:
     """R(s) = wᵀφ(s) on ``grid`` from a ``weights.json`` record (default features)."""
-    w = np.asarray(weights.get("w", []), dtype=np.float64)
     phi = eirl.default_features(grid)
+    raw = weights.get("w")
+    if not isinstance(raw, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in raw):
+        raise ValueError(f"weights must be a list of {phi.shape[1]} finite numbers, got {raw!r}"[:200])
+    w = np.asarray(raw, dtype=np.float64)
     if w.ndim != 1 or w.shape[0] != phi.shape[1] or not np.all(np.isfinite(w)):
         raise ValueError(f"weights must be {phi.shape[1]} finite numbers, got {weights.get('w')!r}")
     return np.asarray(phi @ w, dtype=np.float64)
@@ -421,7 +459,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--method", choices=("max-margin", "projection"), default="max-margin")
     p.add_argument("--gamma", type=float, default=0.9)
     p.add_argument("--epsilon", type=float, default=1e-3, help="stop when the margin t <= epsilon")
-    p.add_argument("--max-iter", type=int, default=50)
+    p.add_argument("--max-iter", type=count_arg(1), default=50)
     p.add_argument("--all", action="store_true", help="learn from every trajectory, not only qualified ones")
     p.set_defaults(func=run_irl)
 
@@ -431,8 +469,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--weights", type=Path, help="weights.json from eirl irl (method eirl)")
     p.add_argument("--demos", type=Path, help="expert demonstrations (MCAP) for lam > 0")
     p.add_argument("--lam", type=float, default=0.0, help="expert dependency in [0, 1] (default 0)")
-    p.add_argument("--episodes", type=int, default=Q_DEFAULTS["episodes"])
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--episodes", type=count_arg(1), default=Q_DEFAULTS["episodes"])
+    p.add_argument("--seed", type=seed_arg, default=0)
     p.add_argument("--out", type=Path, default=Path("policy.json"), help="policy file (default policy.json)")
     p.set_defaults(func=run_plan)
 
@@ -441,10 +479,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--policy", type=Path, help="policy.json from eirl plan")
     p.add_argument("--method", choices=METHODS, help="plan with this method instead of --policy")
     p.add_argument("--weights", type=Path, help="weights.json (method eirl)")
-    p.add_argument("--episodes", type=int, default=Q_DEFAULTS["episodes"])
+    p.add_argument("--episodes", type=count_arg(1), default=Q_DEFAULTS["episodes"])
     p.add_argument("--winds", type=parse_winds, default=WINDS, help="wind levels (default 0,0.1,0.2,0.3)")
-    p.add_argument("--rollouts", type=int, default=10_000, help="Monte-Carlo rollouts per wind (0: exact only)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--rollouts", type=count_arg(0), default=10_000, help="Monte-Carlo rollouts per wind (0: exact only)")
+    p.add_argument("--seed", type=seed_arg, default=0)
     p.add_argument("--json", type=Path, help="also write the table as JSON here")
     p.set_defaults(func=run_evaluate)
 

@@ -87,17 +87,42 @@ fn nonzeros(w: &[f32]) -> usize {
     w.iter().filter(|v| **v != 0.0).count()
 }
 
+/// The bytes of a model file, refused above [`crate::MAX_MODEL_BYTES`] and reserved with
+/// `try_reserve` (what [`Decoder::load`] reads).
+///
+/// # Errors
+/// [`Error::Io`] when the file cannot be read, [`Error::TooLarge`] when it is too large.
+pub fn read_model_file(path: impl AsRef<Path>) -> Result<Vec<u8>> {
+    let path = path.as_ref();
+    let io = |source| Error::Io { path: path.display().to_string(), source };
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let len = f.metadata().map_err(io)?.len();
+    if len > crate::MAX_MODEL_BYTES as u64 {
+        return Err(Error::TooLarge {
+            what: "a model file",
+            size: format!("{len} bytes"),
+            limit: format!("{} bytes", crate::MAX_MODEL_BYTES),
+        });
+    }
+    let mut bytes = Vec::new();
+    bytes.try_reserve_exact(len as usize).map_err(|_| Error::TooLarge {
+        what: "a model file",
+        size: format!("{len} bytes"),
+        limit: "the memory available".into(),
+    })?;
+    std::io::Read::read_to_end(&mut f, &mut bytes).map_err(io)?;
+    Ok(bytes)
+}
+
 impl Decoder {
     /// Reads and loads a model file (see [`Decoder::from_bytes`]).
     ///
     /// # Errors
     ///
-    /// [`Error::Io`] when the file cannot be read, else those of [`Decoder::from_bytes`].
+    /// [`Error::Io`] when the file cannot be read, [`Error::TooLarge`] over
+    /// [`crate::MAX_MODEL_BYTES`], else those of [`Decoder::from_bytes`].
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
-        let path = path.as_ref();
-        let bytes =
-            std::fs::read(path).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
-        Self::from_bytes(&bytes)
+        Self::from_bytes(&read_model_file(path)?)
     }
 
     /// Loads a model from the bytes of a model file with the default [`LoadOptions`].

@@ -101,6 +101,17 @@ pub enum Error {
         /// The entry.
         value: f32,
     },
+    /// A size over the crate's limits ([`crate::MAX_MODEL_BYTES`], [`crate::MAX_GRAPH_ENTRIES`]),
+    /// or an allocation the memory available could not satisfy.
+    #[error("{what} of {size} is over the limit of {limit}: ask for less")]
+    TooLarge {
+        /// What was too large.
+        what: &'static str,
+        /// The size asked for.
+        size: String,
+        /// The largest accepted (or "the memory available").
+        limit: String,
+    },
 }
 
 /// `Result` with this crate's [`Error`].

@@ -43,9 +43,16 @@ mod linear;
 pub mod model_file;
 mod wnfg;
 
-pub use decoder::{CONV_BLOCKS, Decoder, HIDDEN, LoadOptions, Workspace};
+pub use decoder::{CONV_BLOCKS, Decoder, HIDDEN, LoadOptions, Workspace, read_model_file};
 pub use domain::{Domain, Spectrum, spectrum};
 pub use error::{Error, Result};
 pub use graph_conv::graph_conv;
 pub use model_file::{DecoderInfo, Scaling};
 pub use wnfg::{Csr, wnfg};
+
+/// The largest model file [`Decoder::load`] reads: 256 MiB (the shipped model is 92 KB; a
+/// dense model of the paper's network is under 1 MB).
+pub const MAX_MODEL_BYTES: usize = 1 << 28;
+/// The most entries a [`wnfg`] graph may hold (`2n` per sample at most): 134,217,728, 1 GiB of
+/// indices and weights (a 256-sample window with n = 10 has 4,910).
+pub const MAX_GRAPH_ENTRIES: usize = 1 << 27;

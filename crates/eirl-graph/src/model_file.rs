@@ -152,7 +152,10 @@ impl<'a> ModelFile<'a> {
 
     /// The tensor `name` of shape `shape` as dense row-major f32 (decoding a masked tensor).
     pub fn tensor(&self, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
-        let numel: usize = shape.iter().product();
+        let numel = shape
+            .iter()
+            .try_fold(1usize, |a, &b| a.checked_mul(b))
+            .ok_or_else(|| shape_err(name, Vec::new(), shape))?;
         let values = if let Some(stored) = self.masked.get(name) {
             if stored != shape {
                 return Err(shape_err(name, stored.clone(), shape));
@@ -234,6 +237,11 @@ fn parse_info(cfg: &Value, metrics: Value) -> Result<DecoderInfo> {
         return Err(meta_err(format!(
             "class_to_action has {} entries for {classes} classes",
             class_to_action.len()
+        )));
+    }
+    if let Some((class, &action)) = class_to_action.iter().enumerate().find(|(_, a)| **a >= 4) {
+        return Err(meta_err(format!(
+            "class_to_action maps class {class} to action {action}: actions are 0 LEFT, 1 DOWN, 2 RIGHT, 3 UP"
         )));
     }
     let pruning_rate = get_f64(cfg, "pruning_rate")?;

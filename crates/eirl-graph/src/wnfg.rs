@@ -102,9 +102,24 @@ pub fn wnfg(window: &[f32], n: usize, domain: Domain) -> Result<Csr> {
             &spec[..]
         }
     };
-    let mut indptr = Vec::with_capacity(len + 1);
-    let mut indices = Vec::with_capacity(2 * n * len);
-    let mut data = Vec::with_capacity(2 * n * len);
+    // At most 2n entries per row, checked against the limit before anything is reserved.
+    let entries = (2 * n as u128) * len as u128;
+    if entries > crate::MAX_GRAPH_ENTRIES as u128 {
+        return Err(Error::TooLarge {
+            what: "a WNFG graph",
+            size: format!("up to {entries} entries (n = {n}, {len} samples)"),
+            limit: format!("{} entries", crate::MAX_GRAPH_ENTRIES),
+        });
+    }
+    let oom = |_| Error::TooLarge {
+        what: "a WNFG graph",
+        size: format!("{entries} entries"),
+        limit: "the memory available".into(),
+    };
+    let (mut indptr, mut indices, mut data) = (Vec::new(), Vec::new(), Vec::new());
+    indptr.try_reserve_exact(len + 1).map_err(oom)?;
+    indices.try_reserve_exact(2 * n * len).map_err(oom)?;
+    data.try_reserve_exact(2 * n * len).map_err(oom)?;
     indptr.push(0);
     for i in 0..len {
         let lo = i.saturating_sub(n);

@@ -92,7 +92,7 @@ impl RewardSchedule {
         map.tiles().iter().map(|&t| self.for_tile(t)).collect()
     }
 
-    /// Checks all three values are finite.
+    /// Checks all three values are finite and at most [`crate::limits::MAX_REWARD`] in magnitude.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming the non-finite entry.
@@ -100,11 +100,11 @@ impl RewardSchedule {
         for (name, v) in
             [("reward.goal", self.goal), ("reward.hole", self.hole), ("reward.frozen", self.frozen)]
         {
-            if !v.is_finite() {
+            if !v.is_finite() || v.abs() > crate::limits::MAX_REWARD {
                 return Err(Error::InvalidParameter {
                     name,
                     value: v.to_string(),
-                    why: "rewards must be finite",
+                    why: "rewards must be finite, at most 1e100 in magnitude",
                 });
             }
         }

@@ -114,6 +114,27 @@ pub enum Error {
         /// Length (or index of the first non-finite value) found.
         got: String,
     },
+    /// A size beyond the size policy ([`crate::limits`]).
+    #[error("{what} of {size} is over the limit of {limit}: ask for less")]
+    SizeLimit {
+        /// What was too large.
+        what: &'static str,
+        /// The size asked for.
+        size: String,
+        /// The largest accepted.
+        limit: String,
+    },
+    /// An allocation within the size policy that the memory available could not satisfy.
+    #[error("{what} needs {bytes} bytes, more than the memory available: ask for less")]
+    OutOfMemory {
+        /// What was being allocated.
+        what: &'static str,
+        /// Bytes asked for.
+        bytes: String,
+    },
+    /// A long call stopped through its stop flag ([`crate::limits::with_stop_flag`]).
+    #[error("interrupted")]
+    Interrupted,
 }
 
 /// `Result` with this crate's [`Error`].

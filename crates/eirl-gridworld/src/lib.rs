@@ -37,6 +37,7 @@
 mod dynamics;
 mod env;
 mod error;
+pub mod limits;
 mod map;
 mod model;
 mod render;

@@ -1,6 +1,7 @@
 //! Maps: rows of `S F H G`, the built-in Gymnasium maps and seeded random maps.
 
 use crate::error::{Error, Result};
+use crate::limits;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -118,13 +119,15 @@ impl GridMap {
     ///
     /// # Errors
     /// [`Error::EmptyMap`], [`Error::RaggedRow`], [`Error::UnknownTile`] (with row, column and
-    /// character), [`Error::StartCount`] or [`Error::NoGoal`].
+    /// character), [`Error::StartCount`] or [`Error::NoGoal`]; [`Error::SizeLimit`] for more than
+    /// [`limits::MAX_CELLS`] cells.
     pub fn from_rows<S: AsRef<str>>(rows: &[S]) -> Result<Self> {
         let first = rows.first().ok_or(Error::EmptyMap)?.as_ref().chars().count();
         if first == 0 {
             return Err(Error::EmptyMap);
         }
-        let mut tiles = Vec::with_capacity(rows.len() * first);
+        let cells = limits::checked_product("a map", rows.len(), first, limits::MAX_CELLS)?;
+        let mut tiles = limits::try_vec("the map's cells", cells)?;
         for (r, row) in rows.iter().enumerate() {
             let row = row.as_ref();
             let len = row.chars().count();
@@ -161,9 +164,10 @@ impl GridMap {
     /// [`Error::EmptyMap`] when `rows * cols == 0` or the vector has another length,
     /// [`Error::StartCount`], [`Error::NoGoal`].
     pub fn from_tiles(rows: usize, cols: usize, tiles: Vec<Tile>) -> Result<Self> {
-        if rows == 0 || cols == 0 || tiles.len() != rows * cols {
+        if rows == 0 || cols == 0 || rows.checked_mul(cols) != Some(tiles.len()) {
             return Err(Error::EmptyMap);
         }
+        limits::check_size("a map", tiles.len() as u128, limits::MAX_CELLS)?;
         let starts: Vec<usize> = (0..tiles.len()).filter(|&s| tiles[s] == Tile::Start).collect();
         if starts.len() != 1 {
             return Err(Error::StartCount { count: starts.len() });
@@ -193,8 +197,9 @@ impl GridMap {
     /// the same map on every platform (not the same map as Gymnasium's numpy generator).
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for `size < 2` or `p` outside `(0, 1]`; [`Error::Unsolvable`]
-    /// when no solvable map was drawn in 1000 tries (a `p` far below the percolation threshold).
+    /// [`Error::InvalidParameter`] for `size < 2` or `p` outside `(0, 1]`; [`Error::SizeLimit`]
+    /// when `size × size` is over [`limits::MAX_CELLS`]; [`Error::Unsolvable`] when no solvable
+    /// map was drawn in 1000 tries (a `p` far below the percolation threshold).
     ///
     /// # Examples
     /// ```
@@ -220,8 +225,8 @@ impl GridMap {
         }
         const TRIES: usize = 1000;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let n = size * size;
-        let mut tiles = vec![Tile::Frozen; n];
+        let n = limits::checked_product("a random map", size, size, limits::MAX_CELLS)?;
+        let mut tiles = limits::try_filled("the map's cells", n, Tile::Frozen)?;
         for _ in 0..TRIES {
             for t in tiles.iter_mut() {
                 *t = if rng.random::<f64>() < p { Tile::Frozen } else { Tile::Hole };

@@ -2,6 +2,7 @@
 
 use crate::dynamics::Dynamics;
 use crate::error::{Error, Result};
+use crate::limits;
 use crate::map::{Action, GridMap};
 
 /// The sparse exact transition model `T[s, a, s']`, the single source of truth of the dynamics.
@@ -44,13 +45,15 @@ impl TransitionModel {
     /// Builds the model of `map` under `dynamics`.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] when the dynamics' probabilities are out of range.
+    /// [`Error::InvalidParameter`] when the dynamics' probabilities are out of range;
+    /// [`Error::OutOfMemory`] when the model does not fit in memory.
     pub fn new(map: &GridMap, dynamics: &Dynamics) -> Result<Self> {
         dynamics.check()?;
         let n = map.n_states();
-        let mut offsets = Vec::with_capacity(n * 4 + 1);
-        let mut next = Vec::with_capacity(n * 4 * 5);
-        let mut prob = Vec::with_capacity(n * 4 * 5);
+        limits::check_size("a map", n as u128, limits::MAX_CELLS)?;
+        let mut offsets = limits::try_vec("the transition model", n * 4 + 1)?;
+        let mut next = limits::try_vec("the transition model", n * 4 * 5)?;
+        let mut prob = limits::try_vec("the transition model", n * 4 * 5)?;
         offsets.push(0);
         let mut row: Vec<(u32, f64)> = Vec::with_capacity(16);
         let fail = (1.0 - dynamics.success_rate) / 2.0;
@@ -105,7 +108,7 @@ impl TransitionModel {
                 offsets.push(next.len());
             }
         }
-        let mut cumulative = Vec::with_capacity(prob.len());
+        let mut cumulative = limits::try_vec("the transition model", prob.len())?;
         for sa in 0..n * 4 {
             let mut acc = 0.0;
             for &p in &prob[offsets[sa]..offsets[sa + 1]] {

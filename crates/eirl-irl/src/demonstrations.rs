@@ -2,7 +2,7 @@
 //! validated against a map and its dynamics.
 
 use crate::error::{Error, Result};
-use eirl_gridworld::{Action, GridWorld};
+use eirl_gridworld::{Action, Dynamics, GridWorld};
 use serde::{Deserialize, Serialize};
 
 /// One step `(s, a, s')` of a trajectory, with what the command channel reported.
@@ -269,6 +269,40 @@ impl Demonstrations {
         }
         for (i, t) in self.trajectories.iter().enumerate() {
             t.validate(world, i)?;
+        }
+        Ok(())
+    }
+
+    /// Validates every trajectory against `world`'s map and slip under the wind it was recorded
+    /// with (its `meta.wind`; `world`'s own wind when that is larger), so a set of windy trials
+    /// is checked as recorded. What a λ guide needs before it reads the experts' actions.
+    ///
+    /// # Errors
+    /// As [`Trajectory::validate`] (an empty set is valid); an invalid recorded wind as
+    /// [`Error::InvalidTrajectory`].
+    pub fn validate_as_recorded(&self, world: &GridWorld) -> Result<()> {
+        let mut windy: Vec<(f64, GridWorld)> = Vec::new();
+        for (i, t) in self.trajectories.iter().enumerate() {
+            let wind = t.meta.wind;
+            if wind <= world.dynamics().wind {
+                t.validate(world, i)?;
+                continue;
+            }
+            if wind.is_nan() || wind > 1.0 {
+                return Err(Error::InvalidTrajectory {
+                    trajectory: i,
+                    step: 0,
+                    why: format!("recorded wind {wind} is not in [0, 1]"),
+                });
+            }
+            let k = match windy.iter().position(|(w, _)| *w == wind) {
+                Some(k) => k,
+                None => {
+                    windy.push((wind, world.with_dynamics(Dynamics { wind, ..*world.dynamics() })?));
+                    windy.len() - 1
+                }
+            };
+            t.validate(&windy[k].1, i)?;
         }
         Ok(())
     }

@@ -1,7 +1,7 @@
 //! State features `φ(s) ∈ R^k` (method.md §9): the default six, one-hot, or a user matrix.
 
 use crate::error::{Error, Result};
-use eirl_gridworld::{GridMap, Tile};
+use eirl_gridworld::{GridMap, Tile, limits};
 
 /// A row-major `S × k` matrix of state features, `φ(s) = row s`, checked for shape and
 /// finiteness at construction.
@@ -56,13 +56,21 @@ impl Features {
 
     /// One-hot state features: `φ(s) = e_s` (`k = S`), under which μ is the discounted
     /// occupancy itself.
-    pub fn one_hot(map: &GridMap) -> Self {
+    ///
+    /// # Errors
+    /// A size error (wrapped) when the `S × S` matrix is over [`limits::MAX_BUFFER_BYTES`] or does
+    /// not fit in memory (a 256 × 256 map would need 34 GB).
+    pub fn one_hot(map: &GridMap) -> Result<Self> {
         let n = map.n_states();
-        let mut data = vec![0.0; n * n];
+        let mut data = limits::try_filled(
+            "one-hot features",
+            limits::checked_product("one-hot features", n, n, usize::MAX)?,
+            0.0,
+        )?;
         for s in 0..n {
             data[s * n + s] = 1.0;
         }
-        Self { n_states: n, k: n, data, names: (0..n).map(|s| format!("state{s}")).collect() }
+        Ok(Self { n_states: n, k: n, data, names: (0..n).map(|s| format!("state{s}")).collect() })
     }
 
     /// A user matrix, row-major `n_states × k`.
@@ -208,7 +216,7 @@ mod tests {
         let e = Features::from_matrix(2, 2, vec![0.0, 1.0, f64::NAN, 0.0]).unwrap_err();
         assert!(e.to_string().contains("state 1, feature 0"), "{e}");
         assert!(Features::from_matrix(2, 0, vec![]).is_err());
-        let phi = Features::one_hot(&GridMap::builtin("4x4").unwrap());
+        let phi = Features::one_hot(&GridMap::builtin("4x4").unwrap()).unwrap();
         assert!(phi.state_reward(&[1.0; 3]).is_err());
         assert_eq!(phi.state_reward(&[1.0; 16]).unwrap(), vec![1.0; 16]);
     }

@@ -8,12 +8,14 @@
 
 use crate::demonstrations::{DemoStep, Demonstrations, Trajectory, TrajectoryMeta};
 use crate::error::{Error, Result};
+use eirl_gridworld::limits;
 use mcap::records::MessageHeader;
 use mcap::{Compression, WriteOptions};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::io::{Cursor, Write};
 use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Topic of the episode messages.
 pub const EPISODE_TOPIC: &str = "/eirl/episode";
@@ -164,8 +166,12 @@ fn parse(bytes: &[u8], path: &str) -> Result<Demonstrations> {
                     format!("episode {} where episode {} was expected", msg.episode, episodes.len()),
                 ));
             }
+            if episodes.len() >= limits::MAX_TRAJECTORIES {
+                return Err(mcap_err(path, format!("more than {} episodes", limits::MAX_TRAJECTORIES)));
+            }
             episodes.push((msg.meta, msg.n_steps));
-            steps.push(Vec::with_capacity(msg.n_steps.min(1 << 20)));
+            // Never reserved from the count the file states: the steps grow as they are read.
+            steps.push(Vec::new());
         } else {
             let msg: StepMsg =
                 serde_json::from_slice(&data).map_err(|x| mcap_err(path, format!("step message: {x}")))?;
@@ -206,12 +212,15 @@ pub fn write_mcap(demos: &Demonstrations, path: impl AsRef<Path>) -> Result<()> 
         path: path.display().to_string(),
         why: "the path names no file".into(),
     })?;
+    // A name unique to this call (process, then a per-process counter), created exclusively, so
+    // that concurrent saves to one path — from threads or processes — never share a file.
+    static CALLS: AtomicU64 = AtomicU64::new(0);
     let mut tmp_name = std::ffi::OsString::from(".");
     tmp_name.push(name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
+    tmp_name.push(format!(".{}.{}.tmp", std::process::id(), CALLS.fetch_add(1, Ordering::Relaxed)));
     let tmp = path.with_file_name(tmp_name);
     let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
+        let mut f = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp)?;
         f.write_all(&bytes)?;
         f.sync_all()?;
         std::fs::rename(&tmp, path)
@@ -230,7 +239,19 @@ pub fn write_mcap(demos: &Demonstrations, path: impl AsRef<Path>) -> Result<()> 
 /// [`Error::Io`] when the file cannot be read, [`Error::Mcap`] when it is not a valid set.
 pub fn read_mcap(path: impl AsRef<Path>) -> Result<Demonstrations> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path)
-        .map_err(|x| Error::Io { path: path.display().to_string(), why: x.to_string() })?;
+    let io = |x: std::io::Error| Error::Io { path: path.display().to_string(), why: x.to_string() };
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let len = f.metadata().map_err(io)?.len();
+    if len > limits::MAX_BUFFER_BYTES as u64 {
+        return Err(mcap_err(
+            &path.display().to_string(),
+            format!(
+                "{len} bytes is over the limit of {} bytes for a demonstration set",
+                limits::MAX_BUFFER_BYTES
+            ),
+        ));
+    }
+    let mut bytes = limits::try_vec("an MCAP file", len as usize)?;
+    std::io::Read::read_to_end(&mut f, &mut bytes).map_err(io)?;
     from_mcap_bytes(&bytes, &path.display().to_string())
 }

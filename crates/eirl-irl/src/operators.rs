@@ -12,7 +12,7 @@
 use crate::channel::CommandChannel;
 use crate::demonstrations::{DemoStep, Demonstrations, Trajectory, TrajectoryMeta};
 use crate::error::{Error, Result, check_gamma};
-use eirl_gridworld::{Action, Dynamics, GridMap, GridWorld, Tile};
+use eirl_gridworld::{Action, Dynamics, GridMap, GridWorld, Tile, limits};
 use eirl_rl::{Reward, ViParams, value_iteration};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -174,7 +174,8 @@ impl ProtocolParams {
     /// Checks the fields.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming the field.
+    /// [`Error::InvalidParameter`] naming the field; a size error (wrapped) when
+    /// `operators × trials` is over [`limits::MAX_TRAJECTORIES`].
     pub fn check(&self) -> Result<()> {
         for (name, v) in [("wind", self.wind), ("random_wind", self.random_wind)] {
             if !(0.0..=1.0).contains(&v) {
@@ -201,6 +202,7 @@ impl ProtocolParams {
                 why: "at least one step",
             });
         }
+        limits::checked_product("operators × trials", self.operators, self.trials, limits::MAX_TRAJECTORIES)?;
         Ok(())
     }
 }
@@ -240,9 +242,10 @@ pub fn simulate_operators(
     let calm = world.with_dynamics(Dynamics { wind: 0.0, ..*world.dynamics() })?;
     let (map, model_calm) = (calm.map(), calm.model());
     let max_steps = params.max_steps.unwrap_or_else(|| world.max_steps());
-    let mut trajectories = Vec::with_capacity(params.operators * params.trials);
+    let mut trajectories = limits::try_vec("the trajectories", params.operators * params.trials)?;
     for op in 0..params.operators {
         for trial in 0..params.trials {
+            limits::check_interrupt()?;
             let seed = trial_seed(params.seed, op, trial);
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let wind_on = trial < params.windy_trials || rng.random::<f64>() < params.random_wind;
@@ -273,6 +276,10 @@ pub fn simulate_operators(
                 if p_w > 0.0 && !map.is_terminal(s1) && rng.random::<f64>() < p_w {
                     s2 = map.neighbor(s1, Action::ALL[rng.random_range(0..4)]);
                 }
+                if steps.len() % limits::INTERRUPT_EVERY == limits::INTERRUPT_EVERY - 1 {
+                    limits::check_interrupt()?;
+                }
+                limits::try_grow("a trajectory's steps", &mut steps, limits::MAX_TRAJECTORY_STEPS)?;
                 steps.push(DemoStep {
                     s,
                     a,

@@ -55,7 +55,8 @@ impl Behaviour for ExpertGuide {
 ///
 /// # Errors
 /// [`Error::BadFeatures`] for `w` or features that do not fit; [`Error::InvalidParameter`] for
-/// `λ`; errors of Q-learning.
+/// `λ`; [`Error::InvalidTrajectory`] for demonstrations the world cannot produce; errors of
+/// Q-learning.
 pub fn eirl_plan(
     world: &GridWorld,
     w: &[f64],
@@ -66,6 +67,7 @@ pub fn eirl_plan(
 ) -> Result<QLearning> {
     features.check_map(world.map())?;
     let reward = features.state_reward(w)?;
+    demos.validate_as_recorded(world)?;
     let mut guide = ExpertGuide::new(demos, world.n_states(), lambda)?;
     Ok(q_learning(world, Reward::PerState(&reward), params, Some(&mut guide))?)
 }

@@ -10,6 +10,7 @@
 
 use crate::channel::{Command, CommandChannel};
 use crate::error::{Error, Result};
+use eirl_gridworld::limits;
 use rand_chacha::ChaCha8Rng;
 
 /// A channel deciding each command by plurality over `votes` windows of the inner channel.
@@ -42,11 +43,13 @@ impl<C: CommandChannel> Voting<C> {
     /// Wraps `inner`, deciding each command from `votes` windows (1 = the inner channel as is).
     ///
     /// # Errors
-    /// [`Error::BadChannel`] when `votes` is 0 or does not fit a `u32`.
+    /// [`Error::BadChannel`] when `votes` is 0; a size error (wrapped) above
+    /// [`limits::MAX_VOTES`].
     pub fn new(inner: C, votes: usize) -> Result<Self> {
-        if votes == 0 || u32::try_from(votes).is_err() {
-            return Err(Error::BadChannel { why: format!("votes {votes} must be in 1..=4294967295") });
+        if votes == 0 {
+            return Err(Error::BadChannel { why: format!("votes {votes} must be at least 1") });
         }
+        limits::check_size("votes per command", votes as u128, limits::MAX_VOTES)?;
         Ok(Self { inner, votes, draws: Vec::with_capacity(votes), logit_sum: Vec::new() })
     }
 

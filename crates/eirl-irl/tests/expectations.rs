@@ -34,7 +34,7 @@ fn exact_matches_monte_carlo_on_a_windy_slippery_world() {
 #[test]
 fn terminal_states_count_once_and_match_the_empirical_mean() {
     let world = GridWorld::deterministic(GridMap::builtin("8x8").unwrap()).unwrap();
-    let phi = Features::one_hot(world.map());
+    let phi = Features::one_hot(world.map()).unwrap();
     let demos = Demonstrations::from_actions(&world, &["RRRRRRRDDDDDDD"]).unwrap();
     let mut policy = vec![0u8; 64];
     for st in &demos.trajectories[0].steps {

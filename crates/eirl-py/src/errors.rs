@@ -17,6 +17,9 @@ class EirlError(Exception):
 class InvalidInputError(EirlError, ValueError):
     """An argument EIRL cannot use (wrong shape, range, type or value)."""
 
+class TooLargeError(InvalidInputError, MemoryError):
+    """A size over EIRL's size policy, or more than the memory available; names size and limit."""
+
 class MapError(InvalidInputError):
     """A malformed or unknown map, or an impossible random-map request."""
 

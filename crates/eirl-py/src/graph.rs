@@ -19,6 +19,7 @@ fn graph_err(e: Error) -> PyErr {
         let class = match e {
             Error::WindowLength { .. } | Error::BatchLength { .. } | Error::NonFinite { .. } => "WindowError",
             Error::Field { .. } | Error::ThetaLength { .. } | Error::Domain(_) => "InvalidInputError",
+            Error::TooLarge { .. } => "TooLargeError",
             _ => "ModelFileError",
         };
         err(py, class, e)
@@ -84,8 +85,7 @@ impl PyDecoder {
     /// Loads a model file written by `eirl train-decoder` (safetensors).
     #[staticmethod]
     fn load(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
-        let bytes = std::fs::read(&path)
-            .map_err(|source| graph_err(Error::Io { path: path.display().to_string(), source }))?;
+        let bytes = eirl_graph::read_model_file(&path).map_err(graph_err)?;
         Self::from_bytes(py, bytes)
     }
 

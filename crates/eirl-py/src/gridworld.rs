@@ -16,6 +16,9 @@ const DENSE_LIMIT: u128 = 512 << 20;
 
 /// Converts a grid-world error to its Python class (`MapError` or `GridWorldError`).
 pub(crate) fn gridworld_err(e: Error) -> PyErr {
+    if e == Error::Interrupted {
+        return crate::interrupt::interrupted();
+    }
     Python::attach(|py| {
         let class = match e {
             Error::EmptyMap
@@ -26,6 +29,7 @@ pub(crate) fn gridworld_err(e: Error) -> PyErr {
             | Error::UnknownMap(_)
             | Error::BadMapSpec { .. }
             | Error::Unsolvable { .. } => "MapError",
+            Error::SizeLimit { .. } | Error::OutOfMemory { .. } => "TooLargeError",
             _ => "GridWorldError",
         };
         err(py, class, e)

@@ -277,8 +277,8 @@ fn simulate_operators(
     };
     let mut ch =
         Voting::new(confusion.unwrap_or_else(|| Box::new(PerfectChannel)), outer_votes).map_err(irl_err)?;
-    let inner =
-        py.detach(|| eirl_irl::simulate_operators(&world, &model, &mut ch, &params)).map_err(irl_err)?;
+    let inner = crate::interrupt::run(py, || eirl_irl::simulate_operators(&world, &model, &mut ch, &params))?
+        .map_err(irl_err)?;
     Ok(PyDemonstrations { inner })
 }
 
@@ -293,7 +293,7 @@ fn default_features<'py>(py: Python<'py>, map: PyRef<'_, PyGridMap>) -> PyResult
 /// One-hot state features (float64, S × S).
 #[pyfunction]
 fn one_hot_features<'py>(py: Python<'py>, map: PyRef<'_, PyGridMap>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let f = Features::one_hot(&map.map);
+    let f = Features::one_hot(&map.map).map_err(irl_err)?;
     matrix(py, f.n_states(), f.k(), f.as_slice().to_vec())
 }
 
@@ -488,13 +488,12 @@ fn apprenticeship(
     };
     let params = ApprenticeshipParams { method, gamma, epsilon, max_iter, inner, seed };
     let demos = demos.inner.clone();
-    let report = py
-        .detach(|| {
-            demos.validate(&world)?;
-            let mu_e = eirl_irl::empirical_expectations(&phi, &demos.trajectories, gamma)?;
-            eirl_irl::apprenticeship(&world, &phi, &mu_e, &params)
-        })
-        .map_err(irl_err)?;
+    let report = crate::interrupt::run(py, || {
+        demos.validate(&world)?;
+        let mu_e = eirl_irl::empirical_expectations(&phi, &demos.trajectories, gamma)?;
+        eirl_irl::apprenticeship(&world, &phi, &mu_e, &params)
+    })?
+    .map_err(irl_err)?;
     Ok(PyApprenticeship { report, features: phi })
 }
 

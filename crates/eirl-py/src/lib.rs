@@ -9,6 +9,7 @@ use pyo3::prelude::*;
 mod errors;
 mod graph;
 mod gridworld;
+mod interrupt;
 mod irl;
 mod pipeline;
 mod rl;

@@ -165,9 +165,15 @@ impl PyDecoderChannel {
         ids: Option<PyArrayLike1<'_, i64, AllowTypeChange>>,
         votes: usize,
     ) -> PyResult<Self> {
-        if votes == 0 || u32::try_from(votes).is_err() {
+        if votes == 0 {
             return Err(invalid(py, format!("votes {votes} must be a positive count")));
         }
+        eirl_gridworld::limits::check_size(
+            "votes per command",
+            votes as u128,
+            eirl_gridworld::limits::MAX_VOTES,
+        )
+        .map_err(crate::gridworld::gridworld_err)?;
         let decoder = decoder.shared();
         let view = windows.as_array();
         let (n, width) = view.dim();
@@ -298,38 +304,37 @@ fn rollout_demonstrations(
     let world = Arc::clone(&world.world);
     let policy = crate::rl::policy_from(policy)?;
     let operator = operator.to_owned();
-    let trajectories = py
-        .detach(|| {
-            let map = world.map();
-            let (slippery, wind) = (world.dynamics().slippery, world.dynamics().wind);
-            seeds
-                .iter()
-                .enumerate()
-                .map(|(i, &seed)| {
-                    let t = eirl_rl::rollout(&world, &policy, seed)?;
-                    let steps = t
-                        .actions
-                        .iter()
-                        .enumerate()
-                        .map(|(k, &a)| {
-                            let (s, s_next) = (t.states[k], t.states[k + 1]);
-                            let mut step = DemoStep::new(s, a, s_next);
-                            step.wind_pushed =
-                                !slippery && s_next != map.neighbor(s, Action::ALL[usize::from(a) & 3]);
-                            step
-                        })
-                        .collect();
-                    let meta = TrajectoryMeta {
-                        operator: operator.clone(),
-                        trial: u32::try_from(i).unwrap_or(u32::MAX),
-                        wind,
-                        seed: Some(seed),
-                    };
-                    Ok(Trajectory { meta, steps })
-                })
-                .collect::<Result<Vec<_>, eirl_rl::Error>>()
-        })
-        .map_err(crate::rl::rl_err)?;
+    let trajectories = crate::interrupt::run(py, || {
+        let map = world.map();
+        let (slippery, wind) = (world.dynamics().slippery, world.dynamics().wind);
+        seeds
+            .iter()
+            .enumerate()
+            .map(|(i, &seed)| {
+                let t = eirl_rl::rollout(&world, &policy, seed)?;
+                let steps = t
+                    .actions
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &a)| {
+                        let (s, s_next) = (t.states[k], t.states[k + 1]);
+                        let mut step = DemoStep::new(s, a, s_next);
+                        step.wind_pushed =
+                            !slippery && s_next != map.neighbor(s, Action::ALL[usize::from(a) & 3]);
+                        step
+                    })
+                    .collect();
+                let meta = TrajectoryMeta {
+                    operator: operator.clone(),
+                    trial: u32::try_from(i).unwrap_or(u32::MAX),
+                    wind,
+                    seed: Some(seed),
+                };
+                Ok(Trajectory { meta, steps })
+            })
+            .collect::<Result<Vec<_>, eirl_rl::Error>>()
+    })?
+    .map_err(crate::rl::rl_err)?;
     Ok(PyDemonstrations { inner: Demonstrations::new(trajectories) })
 }
 

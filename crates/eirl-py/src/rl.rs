@@ -107,7 +107,7 @@ fn enumerate_shortest_paths(
     limit: usize,
 ) -> PyResult<Vec<Vec<usize>>> {
     let map = &map.map;
-    py.detach(|| eirl_rl::enumerate_shortest_paths(map, limit)).map_err(rl_err)
+    crate::interrupt::run(py, || eirl_rl::enumerate_shortest_paths(map, limit))?.map_err(rl_err)
 }
 
 /// `(values, policy)` as numpy arrays.
@@ -237,17 +237,19 @@ fn q_learning(
     let world = world.world.clone();
     let epsilon = epsilon_from(py, epsilon, epsilon_end, epsilon_decay)?;
     let mut guide = guide
-        .map(|d| eirl_irl::ExpertGuide::new(&d.inner, world.n_states(), lam))
+        .map(|d| {
+            d.inner.validate_as_recorded(&world)?;
+            eirl_irl::ExpertGuide::new(&d.inner, world.n_states(), lam)
+        })
         .transpose()
         .map_err(crate::irl::irl_err)?;
     let params = QParams { episodes, alpha, gamma, epsilon, seed, max_steps };
-    let inner = py
-        .detach(|| {
-            let reward = state_reward.as_deref().map_or(Reward::Schedule, Reward::PerState);
-            let behaviour = guide.as_mut().map(|g| g as &mut dyn eirl_rl::Behaviour);
-            eirl_rl::q_learning(&world, reward, &params, behaviour)
-        })
-        .map_err(rl_err)?;
+    let inner = crate::interrupt::run(py, || {
+        let reward = state_reward.as_deref().map_or(Reward::Schedule, Reward::PerState);
+        let behaviour = guide.as_mut().map(|g| g as &mut dyn eirl_rl::Behaviour);
+        eirl_rl::q_learning(&world, reward, &params, behaviour)
+    })?
+    .map_err(rl_err)?;
     Ok(PyQLearning { inner })
 }
 
@@ -343,12 +345,11 @@ fn evaluate(
 ) -> PyResult<PyEvaluation> {
     let world = world.world.clone();
     let policy = policy_from(policy)?;
-    let inner = py
-        .detach(|| match rollouts {
-            None => eirl_rl::evaluate_exact(&world, &policy),
-            Some(n) => eirl_rl::evaluate_monte_carlo(&world, &policy, n, seed),
-        })
-        .map_err(rl_err)?;
+    let inner = crate::interrupt::run(py, || match rollouts {
+        None => eirl_rl::evaluate_exact(&world, &policy),
+        Some(n) => eirl_rl::evaluate_monte_carlo(&world, &policy, n, seed),
+    })?
+    .map_err(rl_err)?;
     Ok(PyEvaluation { inner })
 }
 
@@ -364,7 +365,7 @@ fn rollout(
 ) -> PyResult<(Vec<usize>, Vec<u8>, &'static str)> {
     let world = world.world.clone();
     let policy = policy_from(policy)?;
-    let t = py.detach(|| eirl_rl::rollout(&world, &policy, seed)).map_err(rl_err)?;
+    let t = crate::interrupt::run(py, || eirl_rl::rollout(&world, &policy, seed))?.map_err(rl_err)?;
     let outcome = match t.outcome {
         Outcome::Goal => "goal",
         Outcome::Hole => "hole",

@@ -202,9 +202,18 @@ pub fn astar_with(map: &GridMap, from: usize, opts: &AstarOptions) -> Result<Vec
     Astar::new(map, *opts).search(from)
 }
 
-/// The closed-loop A* policy with the default options: per state the first action of the path
-/// [`astar_from`] returns from it. Terminal cells (holes, goals) and cells from which no goal
-/// can be reached get action 0 (LEFT).
+/// The closed-loop A* policy with the default options: per state a first move of a shortest
+/// path to the nearest goal (holes as walls), from one backward breadth-first search from the
+/// goals — linear in the cells (the former one A* search per state took 9 s at 256 × 256).
+/// Terminal cells (holes, goals) and cells from which no goal can be reached get action 0
+/// (LEFT).
+///
+/// The tie-break, when several moves lead one step closer to a goal: the neighbour with the
+/// smaller Manhattan distance to the nearest goal (A*'s heuristic, so the move A* expands
+/// first), then the first move in `order`. On the built-in maps this is, for every move order,
+/// the first move of the path [`astar_from`] returns from each state; on random maps it is so
+/// for all but about 0.1 % of the cells, where A*'s frontier order picks another shortest path
+/// of the same length (measured in `tests/astar.rs` against the per-state searches).
 ///
 /// # Examples
 /// ```
@@ -217,20 +226,48 @@ pub fn astar_policy(map: &GridMap) -> Vec<u8> {
     astar_policy_with(map, &AstarOptions::default())
 }
 
-/// [`astar_policy`] with the given tie-breaking.
+/// [`astar_policy`] with the given move order (`opts.tie` orders A*'s frontier and plays no part
+/// here).
 pub fn astar_policy_with(map: &GridMap, opts: &AstarOptions) -> Vec<u8> {
-    let mut search = Astar::new(map, *opts);
-    (0..map.n_states())
+    let n = map.n_states();
+    // BFS over the reversed grid from every goal: moves are symmetric between non-hole cells, so
+    // the distance to the nearest goal is a BFS from the goals through non-hole cells.
+    let mut dist = vec![u32::MAX; n];
+    let mut queue = std::collections::VecDeque::with_capacity(map.goals().len());
+    for &g in map.goals() {
+        dist[g] = 0;
+        queue.push_back(g);
+    }
+    while let Some(s) = queue.pop_front() {
+        for a in Action::ALL {
+            let t = map.neighbor(s, a);
+            if dist[t] == u32::MAX && map.tile(t) != Tile::Hole {
+                dist[t] = dist[s] + 1;
+                queue.push_back(t);
+            }
+        }
+    }
+    let goal_rc: Vec<(usize, usize)> = map.goals().iter().map(|&g| map.coords(g)).collect();
+    let h = |t: usize| {
+        let (r, c) = map.coords(t);
+        goal_rc.iter().map(|&(gr, gc)| r.abs_diff(gr) + c.abs_diff(gc)).min().unwrap_or(0)
+    };
+    (0..n)
         .map(|s| {
-            if map.is_terminal(s) {
+            if map.is_terminal(s) || dist[s] == u32::MAX {
                 return 0;
             }
-            match search.search(s) {
-                Ok(path) if path.len() >= 2 => {
-                    Action::ALL.iter().position(|&a| map.neighbor(s, a) == path[1]).map_or(0, |a| a as u8)
+            let mut best: Option<(usize, Action)> = None;
+            for a in opts.order {
+                let t = map.neighbor(s, a);
+                if t != s && dist[t] != u32::MAX && dist[t] + 1 == dist[s] {
+                    let ht = h(t);
+                    if best.is_none_or(|(bh, _)| ht < bh) {
+                        best = Some((ht, a));
+                    }
                 }
-                _ => 0,
             }
+            best.map_or(0, |(_, a)| a as u8)
         })
         .collect()
 }

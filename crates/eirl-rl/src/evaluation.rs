@@ -1,10 +1,12 @@
 //! Policy evaluation: exact (absorbing Markov chain with the step limit) and Monte-Carlo.
 
 use crate::error::{Error, Result};
-use eirl_gridworld::{GridWorld, Tile};
+use eirl_gridworld::{GridWorld, Tile, limits};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 /// The exact evaluation stops once the probability of still being on the ice drops below this
 /// (the outcome probabilities are then exact up to it; it is reported as `unresolved`).
@@ -170,7 +172,7 @@ pub fn evaluate_exact(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
     cur[index[start] as usize] = 1.0;
     let (mut success, mut hole, mut steps, mut mean_risk) = (0.0, 0.0, 0.0, risk[start]);
     let mut alive = 1.0;
-    let mut t = 0;
+    let (mut t, mut work) = (0, 0);
     let step = |i: usize, m: f64, nxt: &mut [f64], acc: &mut [f64; 3]| {
         acc[0] += m * chain.to_goal[i];
         acc[1] += m * chain.to_hole[i];
@@ -220,6 +222,11 @@ pub fn evaluate_exact(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
         hole += acc[1];
         mean_risk += acc[2];
         t += 1;
+        work += if dense { l } else { support.len() + 1 };
+        if work >= limits::INTERRUPT_EVERY {
+            work = 0;
+            limits::check_interrupt()?;
+        }
     }
     let finished = t >= world.max_steps();
     Ok(Evaluation {
@@ -239,11 +246,20 @@ pub fn evaluate_exact(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
 
 /// One episode's summary, without allocation: outcome, steps and the sum of risk levels.
 #[inline]
-fn run_episode(world: &GridWorld, policy: &[u8], levels: &[u8], rng: &mut ChaCha8Rng) -> (Outcome, u64, u64) {
+fn run_episode(
+    world: &GridWorld,
+    policy: &[u8],
+    levels: &[u8],
+    rng: &mut ChaCha8Rng,
+    stop: Option<&Arc<AtomicBool>>,
+) -> (Outcome, u64, u64) {
     let (map, model) = (world.map(), world.model());
     let mut s = map.start();
     let mut level_sum = u64::from(levels[s]);
     for t in 1..=world.max_steps() {
+        if t % limits::INTERRUPT_EVERY == 0 && limits::stopped(stop) {
+            break; // the caller returns `Interrupted`
+        }
         s = model.sample(s, usize::from(policy[s]), rng.random());
         level_sum += u64::from(levels[s]);
         match map.tile(s) {
@@ -269,7 +285,13 @@ pub fn rollout(world: &GridWorld, policy: &[u8], seed: u64) -> Result<Trajectory
     let mut states = vec![s];
     let mut actions = Vec::new();
     let mut outcome = Outcome::Truncated;
-    for _ in 0..world.max_steps() {
+    for t in 1..=world.max_steps() {
+        if t % limits::INTERRUPT_EVERY == 0 {
+            limits::check_interrupt()?;
+        }
+        // Grown as needed (never reserved from the step limit), up to the size policy.
+        limits::try_grow("a rollout's states", &mut states, limits::MAX_TRAJECTORY_STEPS)?;
+        limits::try_grow("a rollout's actions", &mut actions, limits::MAX_TRAJECTORY_STEPS)?;
         let a = policy[s];
         s = model.sample(s, usize::from(a), rng.random());
         states.push(s);
@@ -322,14 +344,19 @@ pub fn evaluate_monte_carlo(
         level: a.level + b.level,
         level2: a.level2 + b.level2,
     };
+    let stop = limits::stop_flag();
+    // `try_fold` ends the whole run early once the stop flag is set (`None` short-circuits).
     let sums = (0..rollouts as u64)
         .into_par_iter()
-        .fold(Sums::default, |acc, i| {
+        .try_fold(Sums::default, |acc, i| {
+            if limits::stopped(stop.as_ref()) {
+                return None;
+            }
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             rng.set_stream(i);
-            let (outcome, steps, level) = run_episode(world, policy, &levels, &mut rng);
+            let (outcome, steps, level) = run_episode(world, policy, &levels, &mut rng, stop.as_ref());
             let (steps, level) = (u128::from(steps), u128::from(level));
-            add(
+            Some(add(
                 acc,
                 Sums {
                     goal: u64::from(outcome == Outcome::Goal),
@@ -340,9 +367,11 @@ pub fn evaluate_monte_carlo(
                     level,
                     level2: level * level,
                 },
-            )
+            ))
         })
-        .reduce(Sums::default, add);
+        .try_reduce(Sums::default, |a, b| Some(add(a, b)));
+    limits::check_interrupt()?;
+    let sums = sums.ok_or(eirl_gridworld::Error::Interrupted)?;
     let n = rollouts as f64;
     let se_rate = |k: u64| {
         let p = k as f64 / n;

@@ -3,7 +3,7 @@
 use crate::error::{Result, ensure};
 use crate::policy::greedy_policy;
 use crate::reward::Reward;
-use eirl_gridworld::{GridWorld, Tile};
+use eirl_gridworld::{GridWorld, Tile, limits};
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -268,6 +268,9 @@ pub fn q_learning(
             *qa += alpha * (target - *qa);
             tried[s] |= 1 << a;
             steps += 1;
+            if steps % limits::INTERRUPT_EVERY == 0 {
+                limits::check_interrupt()?;
+            }
             s = s_next;
             if kind != 0 {
                 successes += usize::from(kind == 2);

@@ -1,7 +1,7 @@
 //! Counting and enumerating all shortest start→goal paths (holes as walls, 4 moves).
 
 use crate::error::{Error, Result};
-use eirl_gridworld::{Action, GridMap, Tile};
+use eirl_gridworld::{Action, GridMap, Tile, limits};
 use std::collections::VecDeque;
 
 const UNSEEN: u32 = u32::MAX;
@@ -73,7 +73,8 @@ pub fn count_shortest_paths(map: &GridMap) -> u128 {
 /// in lexicographic order of their actions (`0 LEFT, 1 DOWN, 2 RIGHT, 3 UP` at every step).
 ///
 /// # Errors
-/// [`Error::Unreachable`] when no goal can be reached.
+/// [`Error::Unreachable`] when no goal can be reached; a size error (wrapped) when more than
+/// [`limits::MAX_BUFFER_BYTES`] of paths would be listed (never reserved from `limit`).
 ///
 /// # Examples
 /// ```
@@ -92,6 +93,7 @@ pub fn enumerate_shortest_paths(map: &GridMap, limit: usize) -> Result<Vec<Vec<u
         .ok_or(Error::Unreachable { from: map.start() })?;
     let to_goal = bfs(map, map.goals(), false);
     let on_path = |s: usize, d: u32| from_start[s] == d && to_goal[s] == d_min - d;
+    let max_paths = (limits::MAX_BUFFER_BYTES / (8 * (d_min as usize + 1))).min(limit.max(1));
     let mut paths = Vec::new();
     // Depth-first, each frame the next action index to try.
     let mut path = vec![map.start()];
@@ -102,6 +104,11 @@ pub fn enumerate_shortest_paths(map: &GridMap, limit: usize) -> Result<Vec<Vec<u
         }
         let depth = path.len() - 1;
         if depth as u32 == d_min {
+            // Each path holds d_min + 1 states: the list is grown within the size policy.
+            limits::try_grow("the shortest paths", &mut paths, max_paths)?;
+            if paths.len() % 4096 == 4095 {
+                limits::check_interrupt()?;
+            }
             paths.push(path.clone());
             path.pop();
             next_action.pop();

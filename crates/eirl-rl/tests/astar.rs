@@ -118,3 +118,100 @@ proptest! {
         }
     }
 }
+
+/// The former `astar_policy_with`: one A* search per state, its path's first move. Kept as the
+/// reference of the backward search.
+fn per_cell_policy(map: &GridMap, opts: &AstarOptions) -> Vec<u8> {
+    let mut search = eirl_rl::Astar::new(map, *opts);
+    (0..map.n_states())
+        .map(|s| {
+            if map.is_terminal(s) {
+                return 0;
+            }
+            match search.search(s) {
+                Ok(path) if path.len() >= 2 => {
+                    Action::ALL.iter().position(|&a| map.neighbor(s, a) == path[1]).map_or(0, |a| a as u8)
+                }
+                _ => 0,
+            }
+        })
+        .collect()
+}
+
+/// Every permutation of the four moves.
+fn all_orders() -> Vec<[Action; 4]> {
+    let mut out = Vec::new();
+    for a in 0..4usize {
+        for b in (0..4).filter(|&b| b != a) {
+            for c in (0..4).filter(|&c| c != a && c != b) {
+                let d = 6 - a - b - c;
+                out.push([Action::ALL[a], Action::ALL[b], Action::ALL[c], Action::ALL[d]]);
+            }
+        }
+    }
+    assert_eq!(out.len(), 24);
+    out
+}
+
+#[test]
+fn the_backward_policy_equals_the_per_cell_searches_on_the_builtin_maps() {
+    for name in ["4x4", "8x8"] {
+        let map = GridMap::builtin(name).unwrap();
+        for order in all_orders() {
+            for tie in [TieBreak::LowH, TieBreak::LowG] {
+                let opts = AstarOptions { order, tie };
+                assert_eq!(
+                    eirl_rl::astar_policy_with(&map, &opts),
+                    per_cell_policy(&map, &opts),
+                    "{name} {order:?} {tie:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn the_backward_policy_takes_shortest_paths_and_mostly_the_per_cell_move() {
+    let (mut cells, mut differ) = (0usize, 0usize);
+    for size in [5usize, 9, 16, 24] {
+        for p in [0.65, 0.8, 1.0] {
+            for seed in 0..6 {
+                let Ok(map) = GridMap::random(size, p, seed) else { continue };
+                let dist_to_goal = |s: usize| astar_from(&map, s).map(|path| path.len() - 1).ok();
+                for order in [Action::ALL, [Action::Right, Action::Down, Action::Left, Action::Up]] {
+                    let opts = AstarOptions { order, ..Default::default() };
+                    let fast = eirl_rl::astar_policy_with(&map, &opts);
+                    let slow = per_cell_policy(&map, &opts);
+                    for s in 0..map.n_states() {
+                        if map.is_terminal(s) {
+                            assert_eq!(fast[s], 0);
+                            continue;
+                        }
+                        let Some(d) = dist_to_goal(s) else {
+                            assert_eq!((fast[s], slow[s]), (0, 0));
+                            continue;
+                        };
+                        // Each move is one step closer to a goal, as A*'s.
+                        let t = map.neighbor(s, Action::ALL[usize::from(fast[s])]);
+                        assert_eq!(dist_to_goal(t), Some(d - 1), "size {size} p {p} seed {seed} state {s}");
+                        cells += 1;
+                        differ += usize::from(fast[s] != slow[s]);
+                    }
+                }
+            }
+        }
+    }
+    // Both are shortest-path policies; they pick the same move at all but a few cells.
+    assert!(differ * 100 < cells, "{differ} of {cells} cells differ");
+}
+
+#[test]
+fn the_backward_policy_is_linear_on_a_large_map() {
+    // 1024 x 1024: one BFS (the per-cell searches did not finish in 40 s). No timing asserted.
+    let map = GridMap::random(1024, 0.8, 1).unwrap();
+    let policy = astar_policy(&map);
+    let world = GridWorld::deterministic(map.clone()).unwrap();
+    let t = rollout(&world, &policy, 0).unwrap();
+    assert_eq!(t.outcome, Outcome::Goal);
+    assert_eq!(t.states.len() - 1, bfs_distance(&map).unwrap());
+}
