@@ -108,7 +108,7 @@ def seed_arg(text: str) -> int:
     try:
         seed = int(text)
     except ValueError as e:
-        raise argparse.ArgumentTypeError(f"invalid seed {text!r}: give a whole number") from e
+        raise argparse.ArgumentTypeError(f"invalid int value {text!r} for a seed: give a whole number") from e
     if not 0 <= seed < 2**64:
         raise argparse.ArgumentTypeError(f"seed {seed} is outside 0..2**64-1")
     return seed
@@ -122,7 +122,7 @@ def count_arg(low: int) -> Any:
         try:
             n = int(text)
         except ValueError as e:
-            raise argparse.ArgumentTypeError(f"invalid count {text!r}: give a whole number") from e
+            raise argparse.ArgumentTypeError(f"invalid int value {text!r}: give a whole number") from e
         if not low <= n < 2**63:
             raise argparse.ArgumentTypeError(f"{n} is outside {low}..2**63-1")
         return n

@@ -171,3 +171,43 @@ fn bad_vector() {
     v[10] = 1.0;
     assert!(w.check_state_vector("state reward", &v).is_ok());
 }
+
+#[test]
+fn size_limit() {
+    // size × size wrapped to 0 for 2^32 (then a panic); every map size is checked first.
+    for size in [1usize << 32, 1 << 31, 2049, usize::MAX] {
+        let e = GridMap::random(size, 0.8, 0).unwrap_err();
+        assert!(matches!(e, Error::SizeLimit { what: "a random map", .. }), "{size}: {e:?}");
+        assert!(e.to_string().contains("over the limit of 4194304"), "{e}");
+    }
+    let e = "random:100000:0.8:1".parse::<GridMap>().unwrap_err();
+    assert!(matches!(e, Error::SizeLimit { .. }), "{e:?}");
+    let wide = "S".to_string() + &"F".repeat(3000);
+    let rows: Vec<String> =
+        std::iter::once(wide).chain(std::iter::repeat_n("F".repeat(3001), 3000)).collect();
+    assert!(matches!(GridMap::from_rows(&rows), Err(Error::SizeLimit { what: "a map", .. })));
+    assert!(matches!(GridMap::from_tiles(usize::MAX, 2, vec![]), Err(Error::EmptyMap)));
+    let e = eirl_gridworld::limits::try_vec::<f64>("features", 1 << 40).unwrap_err();
+    assert!(e.to_string().contains("features of 1099511627776 elements"), "{e}");
+}
+
+#[test]
+fn rewards_over_the_magnitude_limit() {
+    for r in [1e308, -1e101, f64::INFINITY] {
+        let reward = RewardSchedule { goal: r, hole: 0.0, frozen: 0.0 };
+        let e = GridWorld::new(map8(), WorldParams { reward, ..Default::default() }).unwrap_err();
+        assert!(matches!(e, Error::InvalidParameter { name: "reward.goal", .. }), "{e:?}");
+    }
+    let reward = RewardSchedule { goal: 1e100, hole: -1e100, frozen: 0.0 };
+    assert!(GridWorld::new(map8(), WorldParams { reward, ..Default::default() }).is_ok());
+}
+
+#[test]
+fn interrupted() {
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicBool;
+    let flag = Arc::new(AtomicBool::new(true));
+    let r = eirl_gridworld::limits::with_stop_flag(flag, eirl_gridworld::limits::check_interrupt);
+    assert_eq!(r, Err(Error::Interrupted));
+    assert_eq!(Error::Interrupted.to_string(), "interrupted");
+}

@@ -1,0 +1,57 @@
+//! Hostile sizes and interruption in eirl-rl: typed errors, never a panic or an abort.
+
+use eirl_gridworld::{Error as GwError, GridMap, GridWorld, WorldParams, limits};
+use eirl_rl::{
+    Error, QParams, Reward, enumerate_shortest_paths, evaluate_exact, evaluate_monte_carlo, q_learning,
+};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+fn stopped_after<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    let flag = Arc::new(AtomicBool::new(false));
+    std::thread::scope(|s| {
+        let setter = Arc::clone(&flag);
+        s.spawn(move || {
+            std::thread::sleep(Duration::from_millis(200));
+            setter.store(true, Ordering::Relaxed);
+        });
+        limits::with_stop_flag(flag, f)
+    })
+}
+
+#[test]
+fn long_calls_stop_on_the_flag() {
+    let map = GridMap::builtin("8x8").unwrap();
+    let world = GridWorld::deterministic(map.clone()).unwrap();
+    let params = QParams { episodes: usize::MAX, ..Default::default() };
+    let e = stopped_after(|| q_learning(&world, Reward::Schedule, &params, None)).unwrap_err();
+    assert_eq!(e, Error::GridWorld(GwError::Interrupted));
+    let policy = eirl_rl::astar_policy(&map);
+    let e = stopped_after(|| evaluate_monte_carlo(&world, &policy, usize::MAX, 0)).unwrap_err();
+    assert_eq!(e, Error::GridWorld(GwError::Interrupted));
+    // A policy that never leaves the start, an astronomically long step limit.
+    let endless =
+        GridWorld::new(map, WorldParams { max_steps: Some(usize::MAX), ..Default::default() }).unwrap();
+    let e = stopped_after(|| evaluate_exact(&endless, &[0; 64])).unwrap_err();
+    assert_eq!(e, Error::GridWorld(GwError::Interrupted));
+    // Without a flag the same calls run as before.
+    assert!(evaluate_monte_carlo(&world, &policy, 100, 0).is_ok());
+}
+
+#[test]
+fn listing_more_shortest_paths_than_memory_allows_is_a_size_error() {
+    let open = GridMap::random(64, 1.0, 0).unwrap();
+    let e = enumerate_shortest_paths(&open, usize::MAX).unwrap_err();
+    assert!(matches!(e, Error::GridWorld(GwError::SizeLimit { what: "the shortest paths", .. })), "{e:?}");
+    assert_eq!(enumerate_shortest_paths(&open, 10).unwrap().len(), 10);
+}
+
+#[test]
+fn huge_rewards_are_refused() {
+    let world = GridWorld::deterministic(GridMap::builtin("8x8").unwrap()).unwrap();
+    let r = vec![1e308; 64];
+    let params = QParams { episodes: 10, ..Default::default() };
+    let e = q_learning(&world, Reward::PerState(&r), &params, None).unwrap_err();
+    assert!(e.to_string().contains("over the magnitude limit 1e100"), "{e}");
+}
