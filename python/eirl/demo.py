@@ -95,7 +95,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--decoder", type=Path, help="decoder model (default: the shipped one, see MODEL_GLOB)")
     p.add_argument("--channel", choices=("auto", "decoder", "confusion", "perfect"), default="auto",
                    help="command channel (auto: decoder with Bonn data, else confusion)")  # fmt: skip
-    p.add_argument("--votes", type=stages.count_arg(1), default=DEFAULTS["votes"],
+    p.add_argument("--votes", type=stages.count_arg(0), default=DEFAULTS["votes"],
                    help="decoded windows per command, the plurality class executed (default 5; 1 = the paper)")  # fmt: skip
     p.add_argument("--episodes", type=stages.count_arg(1), default=stages.Q_DEFAULTS["episodes"], help="Q-learning episodes")
     p.add_argument("--rollouts", type=stages.count_arg(0), default=DEFAULTS["rollouts"], help="Monte-Carlo rollouts per wind")

@@ -197,9 +197,10 @@ impl Decoder {
         self.info.classes
     }
 
-    /// The action of a class (the class → action map), `None` for a class out of range.
+    /// The grid action of a class (the class → action map, always in `0..4`), `None` for a class
+    /// out of range or one that moves nowhere.
     pub fn action(&self, class: usize) -> Option<usize> {
-        self.info.class_to_action.get(class).copied()
+        self.info.class_to_action.get(class).copied().flatten()
     }
 
     /// (nonzero, total) entries of the pruned tensors (conv and linear weights) in the file.

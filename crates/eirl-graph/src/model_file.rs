@@ -55,8 +55,9 @@ pub struct DecoderInfo {
     pub domain: Domain,
     /// Input scaling.
     pub scaling: Scaling,
-    /// Class i → action `class_to_action[i]`.
-    pub class_to_action: Vec<usize>,
+    /// Class i → grid action `class_to_action[i]` (0 LEFT, 1 DOWN, 2 RIGHT, 3 UP), `None` for a
+    /// class that moves nowhere (`null` in the file: the fifth class of a five-class task).
+    pub class_to_action: Vec<Option<usize>>,
     /// ADMM pruning rate p (0 for a dense model).
     pub pruning_rate: f64,
     /// BatchNorm ε.
@@ -228,20 +229,28 @@ fn parse_info(cfg: &Value, metrics: Value) -> Result<DecoderInfo> {
         "standardize" => Scaling::Standardize,
         other => return Err(meta_err(format!("unknown scaling {other:?}"))),
     };
-    let class_to_action: Vec<usize> = cfg
+    let class_to_action: Vec<Option<usize>> = cfg
         .get("class_to_action")
         .and_then(Value::as_array)
-        .and_then(|a| a.iter().map(|v| v.as_u64().map(|v| v as usize)).collect())
-        .ok_or_else(|| meta_err("config field \"class_to_action\" is missing or not a list of integers"))?;
+        .and_then(|a| {
+            a.iter()
+                .map(|v| if v.is_null() { Some(None) } else { v.as_u64().map(|v| Some(v as usize)) })
+                .collect()
+        })
+        .ok_or_else(|| {
+            meta_err("config field \"class_to_action\" is missing or not a list of integers (or null)")
+        })?;
     if class_to_action.len() != classes {
         return Err(meta_err(format!(
             "class_to_action has {} entries for {classes} classes",
             class_to_action.len()
         )));
     }
-    if let Some((class, &action)) = class_to_action.iter().enumerate().find(|(_, a)| **a >= 4) {
+    if let Some((class, action)) =
+        class_to_action.iter().enumerate().find_map(|(c, a)| a.filter(|&a| a >= 4).map(|a| (c, a)))
+    {
         return Err(meta_err(format!(
-            "class_to_action maps class {class} to action {action}: actions are 0 LEFT, 1 DOWN, 2 RIGHT, 3 UP"
+            "class_to_action maps class {class} to action {action}: actions are 0 LEFT, 1 DOWN, 2 RIGHT, 3 UP (null: no move)"
         )));
     }
     let pruning_rate = get_f64(cfg, "pruning_rate")?;

@@ -24,7 +24,7 @@ fn fixture() -> &'static [u8] {
 fn check(bytes: &[u8]) {
     if let Ok(d) = Decoder::from_bytes(bytes) {
         for c in 0..d.classes() {
-            assert!(d.action(c).is_some_and(|a| a < 4), "class {c}");
+            assert!(d.action(c).is_none_or(|a| a < 4), "class {c}");
         }
         let window: Vec<f32> = (0..d.window()).map(|t| (t as f32 * 0.3).sin() * 100.0).collect();
         assert!(d.predict(&window).unwrap() < d.classes());

@@ -45,3 +45,20 @@ fn too_large_inputs_are_typed_errors() {
     assert!(matches!(e, Error::TooLarge { what: "a model file", .. }), "{e:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_class_may_move_nowhere() {
+    let raw = std::fs::read(fixture()).unwrap();
+    let n = u64::from_le_bytes(raw[..8].try_into().unwrap()) as usize;
+    let mut header: serde_json::Value = serde_json::from_slice(&raw[8..8 + n]).unwrap();
+    let cfg_text = header["__metadata__"]["config"].as_str().unwrap().to_string();
+    let mut cfg: serde_json::Value = serde_json::from_str(&cfg_text).unwrap();
+    cfg["class_to_action"][3] = serde_json::Value::Null;
+    header["__metadata__"]["config"] = cfg.to_string().into();
+    let text = header.to_string();
+    let mut bytes = (text.len() as u64).to_le_bytes().to_vec();
+    bytes.extend_from_slice(text.as_bytes());
+    bytes.extend_from_slice(&raw[8 + n..]);
+    let d = Decoder::from_bytes(&bytes).unwrap();
+    assert_eq!((d.action(2), d.action(3)), (Some(2), None));
+}

@@ -42,7 +42,7 @@ fn load_err(bytes: &[u8]) -> Error {
 fn the_fixture_rewritten_unchanged_loads() {
     let d = Decoder::from_bytes(&rewrite(|_| {}, |_| {})).unwrap();
     assert_eq!(d.classes(), 4);
-    assert_eq!(d.info().class_to_action, vec![0, 1, 2, 3]);
+    assert_eq!(d.info().class_to_action, vec![Some(0), Some(1), Some(2), Some(3)]);
     assert_eq!(d.action(4), None);
     assert!(d.info().confusion.is_some());
 }

@@ -142,7 +142,11 @@ impl PyDecoder {
                 err(
                     py,
                     "InvalidInputError",
-                    format!("class {label} is outside 0..{}", self.decoder.classes()),
+                    if label < self.decoder.classes() {
+                        format!("class {label} maps to no grid action (null in the model file)")
+                    } else {
+                        format!("class {label} is outside 0..{}", self.decoder.classes())
+                    },
                 )
             })
         })
@@ -196,9 +200,9 @@ impl PyDecoder {
         self.decoder.info().pruning_rate
     }
 
-    /// Class i → action `class_to_action[i]`.
+    /// Class i → action `class_to_action[i]` (None: the class moves nowhere).
     #[getter]
-    fn class_to_action(&self) -> Vec<usize> {
+    fn class_to_action(&self) -> Vec<Option<usize>> {
         self.decoder.info().class_to_action.clone()
     }
 

@@ -30,7 +30,7 @@ from .model import PRUNABLE, SSGCNet
 FORMAT = "eirl-ssgcnet"
 FORMAT_VERSION = "1"
 #: Four-class default: class i -> action i (0 LEFT, 1 DOWN, 2 RIGHT, 3 UP; Gymnasium's order).
-DEFAULT_ACTIONS = {4: [0, 1, 2, 3]}
+DEFAULT_ACTIONS: dict[int, list[int | None]] = {4: [0, 1, 2, 3]}
 
 
 def pack_mask(t: np.ndarray) -> np.ndarray:
@@ -64,7 +64,7 @@ def export(
     class_names: list[str],
     pruning_rate: float,
     metrics: dict[str, Any] | None = None,
-    class_to_action: list[int] | None = None,
+    class_to_action: list[int | None] | None = None,
     sparse: bool | None = None,
 ) -> Path:
     """Writes ``model`` (eval-mode statistics) atomically to ``path``; returns the path.
@@ -75,7 +75,8 @@ def export(
     if len(class_names) != model.classes:
         raise ValueError(f"{len(class_names)} class names for {model.classes} classes")
     if class_to_action is None:
-        class_to_action = DEFAULT_ACTIONS.get(model.classes, list(range(model.classes)))
+        # The grid has four moves: a fifth class (ABCDE's E) moves nowhere (null in the file).
+        class_to_action = DEFAULT_ACTIONS.get(model.classes, [c if c < 4 else None for c in range(model.classes)])
     if len(class_to_action) != model.classes:
         raise ValueError(f"class_to_action has {len(class_to_action)} entries for {model.classes} classes")
     sparse = pruning_rate > 0 if sparse is None else sparse
