@@ -184,6 +184,8 @@ CASES: list[Case] = [
          "d = eirl.Demonstrations.from_actions(world8, ['RRRRRRRDDDDDDD'])\nstarted()\n"
          "eirl.apprenticeship(world8, d, inner='q_learning', q_episodes=10**12)",
          raises="KeyboardInterrupt", interrupt=True),  # fmt: skip
+    Case("ctrl-c-random-map", 4, "started()\neirl.GridMap.random(2048, 0.3, 0)", raises="KeyboardInterrupt",
+         interrupt=True),  # fmt: skip
     Case("ctrl-c-cli-plan", 4, argv=["plan", "--method", "shaped", "--episodes", str(10**12), "--out", "p.json"],
          rc=130, interrupt=True, needles=("interrupted",)),  # fmt: skip
     Case("ctrl-c-cli-evaluate", 4,

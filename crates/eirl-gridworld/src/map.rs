@@ -228,6 +228,7 @@ impl GridMap {
         let n = limits::checked_product("a random map", size, size, limits::MAX_CELLS)?;
         let mut tiles = limits::try_filled("the map's cells", n, Tile::Frozen)?;
         for _ in 0..TRIES {
+            limits::check_interrupt()?;
             for t in tiles.iter_mut() {
                 *t = if rng.random::<f64>() < p { Tile::Frozen } else { Tile::Hole };
             }

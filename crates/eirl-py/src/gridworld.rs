@@ -60,18 +60,20 @@ impl PyGridMap {
     /// A map from a specification: a built-in name, `random:SIZE:P:SEED`, rows joined by `/`,
     /// or the text of a map file (one row per line, `#` comments).
     #[staticmethod]
-    fn parse(spec: &str) -> PyResult<Self> {
-        spec.parse::<GridMap>().map(|map| Self { map }).map_err(gridworld_err)
+    fn parse(py: Python<'_>, spec: &str) -> PyResult<Self> {
+        crate::interrupt::run(py, || spec.parse::<GridMap>())?.map(|map| Self { map }).map_err(gridworld_err)
     }
 
     /// A seeded random size×size map, each cell frozen with probability p, solvable.
     #[staticmethod]
     #[pyo3(signature = (size, p = 0.8, seed = 0))]
     fn random(py: Python<'_>, size: usize, p: f64, seed: u64) -> PyResult<Self> {
-        py.detach(|| GridMap::random(size, p, seed)).map(|map| Self { map }).map_err(|e| match e {
-            // A random-map request is a map request: its bad parameters are map errors too.
-            Error::InvalidParameter { .. } => Python::attach(|py| err(py, "MapError", e)),
-            e => gridworld_err(e),
+        crate::interrupt::run(py, || GridMap::random(size, p, seed))?.map(|map| Self { map }).map_err(|e| {
+            match e {
+                // A random-map request is a map request: its bad parameters are map errors too.
+                Error::InvalidParameter { .. } => Python::attach(|py| err(py, "MapError", e)),
+                e => gridworld_err(e),
+            }
         })
     }
 
