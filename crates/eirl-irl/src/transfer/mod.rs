@@ -370,10 +370,10 @@ pub fn learn_pooled(
     let phis: Vec<Features> = sets
         .iter()
         .map(|(w, _)| match features {
-            FeatureKind::Default => Features::default_for(w.map()),
+            FeatureKind::Default => Ok(Features::default_for(w.map())),
             FeatureKind::OneHot => Features::one_hot(w.map()),
         })
-        .collect();
+        .collect::<Result<_>>()?;
     let weights: Vec<f64> = sets.iter().map(|(_, s)| s.demos.len() as f64 / total as f64).collect();
     let pooled_mu = |phis: &[Features]| -> Result<Vec<f64>> {
         let mut mu = vec![0.0; phis[0].k()];
