@@ -478,8 +478,12 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
     method_settings["astar"] = {"kind": "A*: Manhattan heuristic, holes as walls, unit cost, order LDRU, closed loop"}
     log("risk-neutral control: the same pipeline with operators whose risk penalty is 0")
     neutral, neutral_info = risk_neutral_control(world, args, bonn, decoder_path, log)
-    policies["risk_neutral"] = neutral
-    method_settings["risk_neutral"] = neutral_info
+    if neutral is not None:
+        policies["risk_neutral"] = neutral
+        method_settings["risk_neutral"] = neutral_info
+    else:
+        log(f"risk-neutral control: {neutral_info['note']}")
+    results["risk_neutral_control"] = neutral_info
 
     log(f"evaluating {len(policies)} policies under wind {', '.join(f'{w:g}' for w in DEFAULTS['winds'])} "
         f"(exact and {args.rollouts} rollouts)")  # fmt: skip
@@ -506,10 +510,12 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
 
 def risk_neutral_control(
     world: eirl.GridWorld, args: argparse.Namespace, bonn: Path | None, decoder_path: Path | None, log: Progress
-) -> tuple[np.ndarray, dict[str, Any]]:
+) -> tuple[np.ndarray | None, dict[str, Any]]:
     """The control that could contradict the headline: the whole pipeline (same channel, seed,
     qualification, apprenticeship, EIRL at the headline λ) with operators whose risk penalty is 0.
-    With demonstrations from a file there is no channel to reuse: the perfect channel is used."""
+    With demonstrations from a file there is no channel to reuse: the perfect channel is used.
+    When none of its trajectories reaches the goal there is nothing to learn: no policy, and the
+    note says why."""
     grid = world.map
     if args.demos is not None:
         channel, info = "perfect", {"kind": "perfect", "votes": 1}
@@ -528,7 +534,10 @@ def risk_neutral_control(
         class_map=info.get("decoder", {}).get("class_to_action") if info["kind"] == "confusion" else None,
         votes=args.votes,
     )
-    qualified, rule, learn_world = qualify(world, demos)
+    try:
+        qualified, rule, learn_world = qualify(world, demos)
+    except ValueError as e:
+        return None, {"kind": "control", "channel": info["kind"], "note": f"not run: {e}"}
     ap = DEFAULTS["apprenticeship"]
     learned = stages.learn_reward(learn_world, qualified, ap["method"], ap["gamma"], ap["epsilon"], ap["max_iter"])
     lam = DEFAULTS["headline_lambda"]

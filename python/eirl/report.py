@@ -203,6 +203,8 @@ def context_claims(results: dict[str, Any]) -> list[str]:
         + " — compare EIRL with these spreads, not with one order or seed.",
     ]
     rn = ms.get("risk_neutral")
+    if rn is None and results.get("risk_neutral_control", {}).get("note"):
+        out.append(f"Risk-neutral control (operators with risk penalty 0): {results['risk_neutral_control']['note']}.")
     if rn is not None:
         g = rn["greedy"]
         s = rn["settings"]
