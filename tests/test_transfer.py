@@ -164,3 +164,26 @@ def test_training_maps_are_pooled_and_must_be_held_out() -> None:
     assert res.source["rewards"][2]["source_maps"] == 1  # one-hot features exist per map only
     with pytest.raises(ValueError, match="also a target map"):
         eirl.transfer(["random:8:0.8:600"], train_maps=["random:8:0.8:600-601"], **dict(FAST, channels=[]))
+
+
+def test_ctrl_c_stops_the_run_and_leaves_nothing(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "eirl.cli", "transfer", "--out", "out", "--no-channels"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        # Wait for the first progress line (the maps are being planned), then interrupt.
+        assert proc.stderr is not None
+        while time.monotonic() < deadline and "maps" not in proc.stderr.readline():
+            pass
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert not (tmp_path / "out").exists()
+    assert [p.name for p in tmp_path.iterdir()] == []

@@ -38,26 +38,27 @@ fn transfer_learn(
     let ch: ChannelSpec = from_json("channel", channel)?;
     let sweep: Vec<ChannelSpec> = from_json("channel list", channels)?;
     let demos = demos.map(|d| d.inner.clone());
-    let report = py.detach(|| transfer::learn_source(&cfg, &ch, demos.as_ref(), &sweep)).map_err(irl_err)?;
+    let report = crate::interrupt::run(py, || transfer::learn_source(&cfg, &ch, demos.as_ref(), &sweep))?
+        .map_err(irl_err)?;
     to_json(&report)
 }
 
 /// The reports of the maps `specs` (JSON list of `MapReport`), on `threads` threads (0: rayon's
-/// default); the same numbers for any thread count.
+/// default); the same numbers for any thread count. Ctrl-C raises `KeyboardInterrupt` once the
+/// maps in flight are done (Python calls this a few maps at a time).
 #[pyfunction]
 #[pyo3(signature = (setup, specs, threads=0))]
 fn transfer_maps(py: Python<'_>, setup: &str, specs: Vec<String>, threads: usize) -> PyResult<String> {
     let setup: MapSetup = from_json("map setup", setup)?;
     let run = || transfer::evaluate_maps(&specs, &setup);
-    let maps = py
-        .detach(|| match threads {
-            0 => run(),
-            n => match rayon::ThreadPoolBuilder::new().num_threads(n).build() {
-                Ok(pool) => pool.install(run),
-                Err(_) => run(),
-            },
-        })
-        .map_err(irl_err)?;
+    let maps = crate::interrupt::run(py, || match threads {
+        0 => run(),
+        n => match rayon::ThreadPoolBuilder::new().num_threads(n).build() {
+            Ok(pool) => pool.install(run),
+            Err(_) => run(),
+        },
+    })?
+    .map_err(irl_err)?;
     to_json(&maps)
 }
 
