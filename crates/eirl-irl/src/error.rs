@@ -108,6 +108,14 @@ pub enum Error {
         /// What was wrong.
         why: String,
     },
+    /// An optimisation whose objective, gradient or weights stopped being finite or bounded.
+    #[error("the optimisation diverged at iteration {iteration}: {why}")]
+    Diverged {
+        /// The last accepted iteration.
+        iteration: usize,
+        /// What happened.
+        why: String,
+    },
 }
 
 /// `Result` with this crate's [`Error`].

@@ -14,6 +14,18 @@
 //! - **Projection**: `w_{i+1} = μ_E − μ̄_i` with `μ̄_i` the projection of `μ_E` onto the line
 //!   through `μ̄_{i−1}` and `μ_i`, keeping the best iterate.
 //! - **Mixture**: `min ‖μ_E − Σ λ_j μ_j‖₂` over the simplex, a QP ([`nearest_mixture`]).
+//! - **Maximum-causal-entropy IRL** (Ziebart et al. 2010, [`mce_irl`]): the same conventions —
+//!   reward on entering a state `r(s') = φ(s')ᵀw`, terminal states absorbing and paying nothing
+//!   after entry, the world's CSR model. Soft backup at temperature 1 ([`eirl_rl::soft_value_iteration`]):
+//!   `Q(s,a) = Σ_{s'} T[s,a,s'] (r(s') + γ V(s'))`, `V(s) = log Σ_a exp Q(s,a)` on non-terminal
+//!   states, `V = 0` on terminal ones, `π(a|s) = exp(Q(s,a) − V(s))`; discounted to a tolerance,
+//!   or over a horizon `H` from `V_H = 0` backward with a time-indexed `π_t`. State occupancy
+//!   ([`eirl_rl::state_occupancy`]) `D(s) = Σ_t γ^t P(s_t = s)` from the start state (`t = 0 … H`
+//!   with a horizon), a terminal state counted once at entry, so that `Φᵀ D` is
+//!   [`feature_expectations`]' μ for the same policy. Gradient `μ_E − Φᵀ D − λw`, maximised by
+//!   L-BFGS until its norm is below a tolerance ([`MceParams`], [`MceReport`]).
+//! - **Reward comparison**: the expected value difference [`evd`] and the EPIC pseudometric
+//!   [`epic`] (Gleave et al. 2021) for per-state rewards, canonicalised as documented there.
 //! - **Demonstrations** ([`Demonstrations`]) validated against the model, stored as MCAP
 //!   ([`write_mcap`], [`read_mcap`]); simulated operators ([`simulate_operators`]).
 //!
@@ -36,11 +48,14 @@ mod demonstrations;
 mod error;
 mod expectations;
 mod features;
+mod lbfgs;
 mod max_margin;
 mod mcap_io;
+mod mce;
 mod mixture;
 mod operators;
 mod planner;
+mod reward_metrics;
 mod voting;
 
 pub use apprenticeship::{
@@ -56,7 +71,9 @@ pub use expectations::{
 pub use features::Features;
 pub use max_margin::{MarginSolution, max_margin};
 pub use mcap_io::{EPISODE_TOPIC, STEP_TOPIC, from_mcap_bytes, read_mcap, to_mcap_bytes, write_mcap};
+pub use mce::{MCE_MAX_WEIGHT, MceIterate, MceParams, MceReport, MceStatus, mce_irl};
 pub use mixture::{Mixture, nearest_mixture};
 pub use operators::{OperatorModel, OperatorReward, ProtocolParams, simulate_operators};
 pub use planner::{ExpertGuide, eirl_plan};
+pub use reward_metrics::{epic, evd, policy_value};
 pub use voting::Voting;

@@ -18,6 +18,12 @@
 //!   [`evaluate_monte_carlo`]: the same by seeded parallel rollouts, identical for any thread
 //!   count; [`rollout`]: one seeded episode.
 //!
+//! - [`soft_value_iteration`]: the soft (maximum-causal-entropy) backup at temperature 1,
+//!   `Q(s,a) = Σ_{s'} T[s,a,s'] (r[s'] + γ V(s'))`, `V(s) = log Σ_a exp Q(s,a)` (0 on terminal
+//!   states), `π(a|s) = exp(Q(s,a) − V(s))`; discounted to a tolerance, or over a finite horizon
+//!   `H` from `V_H = 0` with a time-indexed policy. [`state_occupancy`]: `D(s) = Σ_t γ^t P(s_t = s)`
+//!   of a stochastic policy from the start state, a terminal state counted once at entry.
+//!
 //! Greedy policies break ties by the lowest action index ([`greedy_policy`]).
 //!
 //! # Examples
@@ -39,6 +45,7 @@ mod policy;
 mod q_learning;
 mod reward;
 mod shortest_paths;
+mod soft_value_iteration;
 mod value_iteration;
 
 pub use astar::{
@@ -52,4 +59,5 @@ pub use policy::greedy_policy;
 pub use q_learning::{Behaviour, Epsilon, QLearning, QParams, q_learning};
 pub use reward::Reward;
 pub use shortest_paths::{bfs_distance, count_shortest_paths, enumerate_shortest_paths};
+pub use soft_value_iteration::{SoftValueIteration, SoftViParams, soft_value_iteration, state_occupancy};
 pub use value_iteration::{ValueIteration, ViParams, value_iteration};
