@@ -31,7 +31,7 @@ pub(crate) fn irl_err(e: Error) -> PyErr {
             "DemonstrationError"
         }
         Error::Mcap { .. } | Error::Io { .. } => "McapError",
-        Error::Solver { .. } | Error::SolverSetup { .. } => "SolverError",
+        Error::Solver { .. } | Error::SolverSetup { .. } | Error::Diverged { .. } => "SolverError",
         Error::NotConverged { .. } => "PlanningError",
         _ => "InvalidInputError",
     };
@@ -52,7 +52,7 @@ fn matrix<'py>(
 }
 
 /// Features from an optional `S × k` array (default: the six of method.md §9).
-fn features_from(
+pub(crate) fn features_from(
     world: &eirl_gridworld::GridWorld,
     features: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
 ) -> PyResult<Features> {

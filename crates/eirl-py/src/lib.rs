@@ -10,6 +10,7 @@ mod errors;
 mod graph;
 mod gridworld;
 mod irl;
+mod mce;
 mod pipeline;
 mod rl;
 
@@ -21,6 +22,7 @@ fn _eirl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     gridworld::register(m)?;
     rl::register(m)?;
     irl::register(m)?;
+    mce::register(m)?;
     graph::register(m)?;
     pipeline::register(m)?;
     Ok(())
