@@ -17,7 +17,9 @@
 2. Simulated operators (5 operators x 10 trials, the paper's protocol: 6 trials with wind, then
    4 with wind on with probability 0.5), or a demonstration set given with ``--demos FILE``.
 3. Qualification (reached the goal, no wind push, shortest length).
-4. Max-margin apprenticeship learning (Clarabel) on the default features.
+4. Max-margin apprenticeship learning (Clarabel) on the default features. With ``--irl mce``
+   also maximum-causal-entropy IRL (``eirl.mce_irl``), whose reward then drives EIRL; the report
+   shows both methods side by side (weights, feature-expectation gap, greedy path, risk).
 5. EIRL Q-learning at λ = 0, 0.5 and 1; Q-learning on the shaped reward; A*.
 6. Evaluation of every method and of the experts: the greedy path (steps, risk, risk per cell)
    and, under wind 0, 0.1, 0.2, 0.3, success, hole rate, mean steps and mean risk, exactly and
@@ -53,6 +55,7 @@ DEFAULTS: dict[str, Any] = {
     "temperature": 0.05,
     "risk_penalty": 0.5,
     "apprenticeship": {"method": "max-margin", "gamma": 0.9, "epsilon": 1e-3, "max_iter": 50},
+    "irl": "max-margin",
     "lambdas": (0.0, 0.5, 1.0),
     "winds": stages.WINDS,
     "rollouts": 10_000,
@@ -99,6 +102,9 @@ def add_parser(sub: Any) -> None:
                    help="decoded windows per command, the plurality class executed (default 5; 1 = the paper)")  # fmt: skip
     p.add_argument("--episodes", type=int, default=stages.Q_DEFAULTS["episodes"], help="Q-learning episodes")
     p.add_argument("--rollouts", type=int, default=DEFAULTS["rollouts"], help="Monte-Carlo rollouts per wind")
+    p.add_argument("--irl", choices=("max-margin", "mce"), default=DEFAULTS["irl"],
+                   help="the reward EIRL plans on: max-margin apprenticeship learning (default) or "
+                        "maximum-causal-entropy IRL (mce; the report then compares both)")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=run)
 
@@ -412,8 +418,9 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
     world = eirl.GridWorld(grid)
     seed = args.seed
     bonn = args.bonn if args.bonn is not None else (Path(os.environ["EIRL_BONN_DIR"]) if os.environ.get("EIRL_BONN_DIR") else None)
+    irl = getattr(args, "irl", DEFAULTS["irl"])
     settings: dict[str, Any] = dict(
-        DEFAULTS, wind=args.wind, seed=seed, episodes=args.episodes, rollouts=args.rollouts, votes=args.votes
+        DEFAULTS, wind=args.wind, seed=seed, episodes=args.episodes, rollouts=args.rollouts, votes=args.votes, irl=irl
     )
     settings["q_learning"] = stages.q_settings(args.episodes, seed)
     results: dict[str, Any] = {"eirl_version": eirl.__version__, "settings": settings}
@@ -458,6 +465,12 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
     learned = stages.learn_reward(learn_world, qualified, ap["method"], ap["gamma"], ap["epsilon"], ap["max_iter"])
     results["apprenticeship"] = learned
     reward = np.asarray(learned["state_reward"])
+    if irl == "mce":
+        log("maximum-causal-entropy IRL")
+        mce = stages.learn_reward_mce(learn_world, qualified)
+        results["mce"] = mce
+        results["irl_comparison"] = irl_comparison(grid, {"max-margin": learned, "mce": mce})
+        reward = np.asarray(mce["state_reward"])
 
     policies: dict[str, np.ndarray] = {"experts": stages.expert_policy(grid, qualified)}
     method_settings: dict[str, dict[str, Any]] = {
@@ -493,6 +506,26 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
     results["headline"] = eirl_key(DEFAULTS["headline_lambda"])
     results["decoder_cv"] = decoder_cv(decoder_path)
     return results, {"grid": grid, "world": world, "demos": demos, "qualified": qualified, "policies": policies}
+
+
+def irl_comparison(grid: eirl.GridMap, learned: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per IRL method: status, iterations, ‖μ_E − μ‖ and the greedy path of its learned policy
+    on the wind-free map (steps, risk, whether it reached the goal)."""
+    world = eirl.GridWorld(grid)
+    out: dict[str, dict[str, Any]] = {}
+    for name, rec in learned.items():
+        path = stages.greedy_path(world, np.asarray(rec["policy"]))
+        out[name] = {
+            "status": rec["status"],
+            "iterations": rec["iterations"],
+            "distance": rec["distance"],
+            "w": rec["w"],
+            "steps": len(path) - 1,
+            "risk": cells_risk(grid, path),
+            "reached_goal": path[-1] in grid.goals,
+            "path": path,
+        }
+    return out
 
 
 def decoder_cv(decoder_path: Path | None) -> dict[str, Any] | None:

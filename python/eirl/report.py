@@ -255,6 +255,25 @@ def table1(cv: dict[str, Any] | None) -> list[Block]:
     return [("p", src), ("table", head, body)]
 
 
+def irl_blocks(results: dict[str, Any]) -> list[Block]:
+    """Max-margin apprenticeship learning and MCE IRL side by side (``eirl demo --irl mce``)."""
+    cmp, ap, mce = results["irl_comparison"], results["apprenticeship"], results["mce"]
+    names = {"max-margin": "max-margin", "mce": "MCE IRL"}
+    return [
+        ("h2", "IRL methods side by side"),
+        ("p", f"Maximum-causal-entropy IRL (L-BFGS on the MCE dual, γ = {mce['gamma']}, L2 {mce['l2']:g}) "
+              f"ended **{mce['status']}** after {mce['iterations']} iterations with gradient norm "
+              f"{mce['grad_norm']:.3g}; its reward drives the EIRL planners below. Greedy paths are on the "
+              "wind-free map."),  # fmt: skip
+        ("table", ["feature", "w (max-margin)", "w (MCE)", "μ_E"],
+         [[n, f"{a:+.4f}", f"{b:+.4f}", f"{m:.4f}"]
+          for n, a, b, m in zip(ap["features"], ap["w"], mce["w"], ap["mu_expert"])]),  # fmt: skip
+        ("table", ["method", "status", "iterations", "‖μ_E − μ‖", "greedy steps", "greedy risk", "reached goal"],
+         [[names[k], c["status"], str(c["iterations"]), f"{c['distance']:.3g}", str(c["steps"]),
+           f"{c['risk']:g}", "yes" if c["reached_goal"] else "no"] for k, c in cmp.items()]),  # fmt: skip
+    ]
+
+
 def blocks(results: dict[str, Any], grid: eirl.GridMap, figures: dict[str, str]) -> list[Block]:
     """The report, as blocks."""
     s = results["settings"]
@@ -308,6 +327,8 @@ def blocks(results: dict[str, Any], grid: eirl.GridMap, figures: dict[str, str])
         ("table", ["feature", "w", "μ_E"],
          [[n, f"{w:+.4f}", f"{m:.4f}"] for n, w, m in zip(ap["features"], ap["w"], ap["mu_expert"])]),  # fmt: skip
     ]
+    if "irl_comparison" in results:
+        out += irl_blocks(results)
     exact, mc = table3(results)
     out += [
         ("h2", "Table 3 — method comparison"),

@@ -1,8 +1,9 @@
 """The pipeline's stages, as functions and as the ``eirl irl``, ``eirl plan`` and ``eirl evaluate``
 subcommands on the user's own inputs.
 
-- ``eirl irl DEMOS.mcap [--map MAP] [--out DIR]``: max-margin (or projection) apprenticeship
-  learning from a demonstration set; writes ``weights.json`` and ``report.md`` into ``DIR``.
+- ``eirl irl DEMOS.mcap [--map MAP] [--out DIR] [--method max-margin|projection|mce]``:
+  apprenticeship learning (max-margin or projection) or maximum-causal-entropy IRL from a
+  demonstration set; writes ``weights.json`` and ``report.md`` into ``DIR``.
 - ``eirl plan [--map MAP] --method astar|shaped|eirl [--weights weights.json] [--demos DEMOS]
   [--lam L] [--out policy.json]``: a policy and its greedy path.
 - ``eirl evaluate [--map MAP] (--policy policy.json | --method ...) [--winds 0,0.1,0.2,0.3]
@@ -321,6 +322,47 @@ def learn_reward(
     }
 
 
+#: MCE IRL defaults (``eirl.mce_irl``): discounted, no L2, stop at a gradient norm of 1e-6.
+MCE_DEFAULTS: dict[str, Any] = {"gamma": 0.9, "l2": 0.0, "grad_tol": 1e-6, "max_iter": 500}
+
+
+def learn_reward_mce(
+    world: eirl.GridWorld,
+    demos: eirl.Demonstrations,
+    gamma: float = MCE_DEFAULTS["gamma"],
+    l2: float = MCE_DEFAULTS["l2"],
+    grad_tol: float = MCE_DEFAULTS["grad_tol"],
+    max_iter: int = MCE_DEFAULTS["max_iter"],
+) -> dict[str, Any]:
+    """Maximum-causal-entropy IRL from ``demos`` (default features); a JSON-ready record of it
+    with the keys of :func:`learn_reward` that both methods share (``w``, ``status``,
+    ``iterations``, ``mu_expert``, ``distance`` = ‖μ_E − μ‖, ``state_reward``, ``policy``)."""
+    if len(demos) == 0:
+        raise ValueError("no demonstrations to learn from (none qualified?)")
+    res = eirl.mce_irl(world, demos, gamma=gamma, l2=l2, grad_tol=grad_tol, max_iter=max_iter)
+    gap = res.mu_expert - res.mu_learner
+    return {
+        "method": "mce",
+        "gamma": gamma,
+        "l2": l2,
+        "grad_tol": grad_tol,
+        "max_iter": max_iter,
+        "features": list(FEATURE_NAMES),
+        "w": res.w.tolist(),
+        "status": res.status,
+        "iterations": res.iterations,
+        "grad_norm": res.grad_norm,
+        "history": {k: v.tolist() for k, v in res.history.items()},
+        "mu_expert": res.mu_expert.tolist(),
+        "mu_learner": res.mu_learner.tolist(),
+        "distance": float(np.linalg.norm(gap)),
+        "total_time": res.total_time,
+        "state_reward": res.state_reward().tolist(),
+        "policy": res.greedy_policy().tolist(),
+        "demonstrations": len(demos),
+    }
+
+
 def state_reward_from_weights(grid: eirl.GridMap, weights: dict[str, Any]) -> np.ndarray:
     """R(s) = wᵀφ(s) on ``grid`` from a ``weights.json`` record (default features)."""
     w = np.asarray(weights.get("w", []), dtype=np.float64)
@@ -343,10 +385,13 @@ def add_parser(sub: Any) -> None:
     p.add_argument("demos", type=Path, help="demonstration set (MCAP, from eirl record or eirl demo)")
     _map_arg(p)
     p.add_argument("--out", type=Path, default=Path("eirl-irl"), help="output folder (default eirl-irl)")
-    p.add_argument("--method", choices=("max-margin", "projection"), default="max-margin")
+    p.add_argument("--method", choices=("max-margin", "projection", "mce"), default="max-margin",
+                   help="apprenticeship learning (max-margin, projection) or maximum-causal-entropy IRL (mce)")  # fmt: skip
     p.add_argument("--gamma", type=float, default=0.9)
     p.add_argument("--epsilon", type=float, default=1e-3, help="stop when the margin t <= epsilon")
-    p.add_argument("--max-iter", type=int, default=50)
+    p.add_argument("--max-iter", type=int, default=None, help="iteration cap (default 50; mce: 500)")
+    p.add_argument("--l2", type=float, default=0.0, help="mce: L2 regularisation of w (default 0)")
+    p.add_argument("--grad-tol", type=float, default=1e-6, help="mce: stop when the gradient norm <= this")
     p.add_argument("--all", action="store_true", help="learn from every trajectory, not only qualified ones")
     p.set_defaults(func=run_irl)
 
@@ -383,22 +428,31 @@ def run_irl(args: argparse.Namespace) -> int:
     """``eirl irl``."""
     grid = load_map(args.map)
     world = eirl.GridWorld(grid)
-    _positive("max-iter", args.max_iter)
+    mce = args.method == "mce"
+    max_iter = args.max_iter if args.max_iter is not None else (MCE_DEFAULTS["max_iter"] if mce else 50)
+    _positive("max-iter", max_iter)
     demos = load_demos(args.demos, world)
     used = demos if args.all else demos.qualified(world)
     if len(used) == 0:
         raise ValueError(f"none of the {len(demos)} trajectories in {args.demos} qualified (use --all)")
-    rec = learn_reward(world, used, args.method, args.gamma, args.epsilon, args.max_iter)
+    if mce:
+        rec = learn_reward_mce(world, used, args.gamma, args.l2, args.grad_tol, max_iter)
+        title = "Maximum-causal-entropy IRL"
+        stop = f"gradient norm {rec['grad_norm']:.3g}"
+    else:
+        rec = learn_reward(world, used, args.method, args.gamma, args.epsilon, max_iter)
+        title = "Apprenticeship learning"
+        stop = f"last margin t = {rec['margins'][-1]:.3g}"
     rec.update(map=grid.to_rows(), source=str(args.demos), trajectories=len(demos), qualified_only=not args.all)
     path = greedy_path(world, np.asarray(rec["policy"]))
     risk = eirl.path_risk(grid, path)
     lines = [
-        "# Apprenticeship learning",
+        f"# {title}",
         "",
         f"{len(used)} of {len(demos)} trajectories from `{args.demos}` "
         f"({'qualified' if not args.all else 'all'}), {args.method}, γ = {args.gamma}.",
         f"Status **{rec['status']}** after {rec['iterations']} iterations; "
-        f"last margin t = {rec['margins'][-1]:.3g}; ‖μ_E − μ‖ = {rec['distance']:.3g}.",
+        f"{stop}; ‖μ_E − μ‖ = {rec['distance']:.3g}.",
         "",
         "| feature | w |",
         "|---|---|",

@@ -1,0 +1,78 @@
+//! Maximum-causal-entropy IRL benches: one MCE iteration (the soft backup over horizon 200 and
+//! the occupancy of its time-indexed policy) on the slippery 8×8 map — the unit that
+//! `benches/python/bench_mce.py` compares with `imitation`'s `mce_partition_fh` +
+//! `mce_occupancy_measures` — and whole MCE runs on the 8×8 map (five safe expert paths) and a
+//! random 64×64 map (an A* path), discounted, with their iterations printed.
+//!
+//! Run: `cargo bench -p eirl-benches --bench mce -- --noplot`.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use eirl_benches::quick_group;
+use eirl_gridworld::{Action, Dynamics, GridMap, GridWorld, WorldParams};
+use eirl_irl::{DemoStep, Demonstrations, Features, MceParams, Trajectory, mce_irl};
+use eirl_rl::{SoftViParams, soft_value_iteration, state_occupancy};
+use std::hint::black_box;
+
+const EXPERTS: [&str; 5] =
+    ["RRRRRRRDDDDDDD", "RRRRRRDRDDDDDD", "RRRRRDRRDDDDDD", "RRRRDRRRDDDDDD", "RRRRRRDDRDDDDD"];
+
+/// The reward of `benches/python/bench_mce.py`: the default features times these weights.
+const W: [f64; 6] = [0.1, -0.2, -0.6, -2.0, 3.0, -0.7];
+
+fn bench(c: &mut Criterion) {
+    let slippery = GridWorld::new(
+        GridMap::builtin("8x8").expect("built-in map"),
+        WorldParams { dynamics: Dynamics::slippery(1.0 / 3.0, 0.0), ..Default::default() },
+    )
+    .expect("world");
+    let phi = Features::default_for(slippery.map());
+    let r = phi.state_reward(&W).expect("reward");
+    let params = SoftViParams { gamma: 0.99, horizon: Some(200), ..SoftViParams::default() };
+    let mut g = quick_group(c, "mce");
+    g.bench_function("iteration_8x8_slippery_h200", |b| {
+        b.iter(|| {
+            let soft = soft_value_iteration(black_box(&slippery), &r, &params).expect("soft");
+            state_occupancy(&slippery, &soft.policy, 0.99, Some(200)).expect("occupancy")
+        })
+    });
+
+    let world = GridWorld::deterministic(GridMap::builtin("8x8").expect("built-in map")).expect("world");
+    let demos = Demonstrations::from_actions(&world, &EXPERTS).expect("expert paths");
+    let mce = MceParams::default();
+    let rep = mce_irl(&world, &phi, &demos, &mce).expect("run");
+    println!(
+        "8x8 MCE: {} after {} iterations ({} soft backups + occupancies), gradient norm {:.1e}, {:.2} ms",
+        rep.status.as_str(),
+        rep.iterations,
+        rep.evaluations,
+        rep.grad_norm,
+        rep.total_time * 1e3
+    );
+    g.bench_function("run_8x8", |b| b.iter(|| mce_irl(black_box(&world), &phi, &demos, &mce).expect("run")));
+
+    let big = GridWorld::deterministic(GridMap::random(64, 0.8, 1).expect("random map")).expect("world");
+    let big_phi = Features::default_for(big.map());
+    let path = eirl_rl::astar(big.map()).expect("a path");
+    let steps = path
+        .windows(2)
+        .map(|p| {
+            let a = Action::ALL.iter().find(|&&a| big.map().neighbor(p[0], a) == p[1]).expect("a move");
+            DemoStep::new(p[0], *a as u8, p[1])
+        })
+        .collect();
+    let big_demos = Demonstrations::new(vec![Trajectory { meta: Default::default(), steps }]);
+    let rep = mce_irl(&big, &big_phi, &big_demos, &mce).expect("run");
+    println!(
+        "64x64 MCE: {} after {} iterations ({} soft backups + occupancies), gradient norm {:.1e}, {:.1} ms",
+        rep.status.as_str(),
+        rep.iterations,
+        rep.evaluations,
+        rep.grad_norm,
+        rep.total_time * 1e3
+    );
+    g.bench_function("run_64x64", |b| b.iter(|| mce_irl(black_box(&big), &big_phi, &big_demos, &mce).expect("run")));
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
