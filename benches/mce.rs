@@ -70,7 +70,9 @@ fn bench(c: &mut Criterion) {
         rep.grad_norm,
         rep.total_time * 1e3
     );
-    g.bench_function("run_64x64", |b| b.iter(|| mce_irl(black_box(&big), &big_phi, &big_demos, &mce).expect("run")));
+    g.bench_function("run_64x64", |b| {
+        b.iter(|| mce_irl(black_box(&big), &big_phi, &big_demos, &mce).expect("run"))
+    });
     g.finish();
 }
 

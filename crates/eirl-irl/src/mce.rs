@@ -261,14 +261,14 @@ pub fn mce_irl(
     params.check()?;
     features.check_map(world.map())?;
     demos.validate(world)?;
-    if let Some(h) = params.horizon {
-        if let Some((i, t)) = demos.trajectories.iter().enumerate().find(|(_, t)| t.steps.len() > h) {
-            return Err(Error::InvalidTrajectory {
-                trajectory: i,
-                step: h,
-                why: format!("it has {} steps, more than the horizon {h}", t.steps.len()),
-            });
-        }
+    if let Some(h) = params.horizon
+        && let Some((i, t)) = demos.trajectories.iter().enumerate().find(|(_, t)| t.steps.len() > h)
+    {
+        return Err(Error::InvalidTrajectory {
+            trajectory: i,
+            step: h,
+            why: format!("it has {} steps, more than the horizon {h}", t.steps.len()),
+        });
     }
     let n = world.n_states();
     let (gamma, l2) = (params.gamma, params.l2);
@@ -284,7 +284,7 @@ pub fn mce_irl(
     // f(w) = −L(w), ∇f = Φᵀ D_w − μ_E + λw.
     let eval = |w: &[f64]| -> Result<Eval<Point>> {
         evaluations.set(evaluations.get() + 1);
-        if let Some(j) = w.iter().position(|x| !(x.abs() <= MCE_MAX_WEIGHT)) {
+        if let Some(j) = w.iter().position(|x| x.is_nan() || x.abs() > MCE_MAX_WEIGHT) {
             return Err(Error::Diverged {
                 iteration: accepted.get(),
                 why: format!(

@@ -12,7 +12,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 fn world(map: &str, dynamics: Dynamics) -> GridWorld {
-    GridWorld::new(GridMap::builtin(map).unwrap(), WorldParams { dynamics, ..Default::default() }).unwrap()
+    GridWorld::new(
+        GridMap::builtin(map).expect("a built-in map"),
+        WorldParams { dynamics, ..Default::default() },
+    )
+    .expect("a built-in map")
 }
 
 /// `n` trajectories of the time-invariant stochastic `policy`, seeded, each until a terminal
@@ -52,9 +56,9 @@ fn occupancy_times_features_is_the_feature_expectation() {
         let soft = soft_value_iteration(&w, &r, &SoftViParams { tol: 1e-13, ..Default::default() }).unwrap();
         let d = state_occupancy(&w, &soft.policy, 0.9, None).unwrap();
         let mu = feature_expectations(&w, &phi, Policy::Stochastic(&soft.policy), 0.9).unwrap();
-        for j in 0..phi.k() {
+        for (j, m) in mu.iter().enumerate() {
             let dphi: f64 = (0..w.n_states()).map(|s| d[s] * phi.row(s)[j]).sum();
-            assert!((dphi - mu[j]).abs() < 1e-10, "feature {j}: {dphi} vs {}", mu[j]);
+            assert!((dphi - m).abs() < 1e-10, "feature {j}: {dphi} vs {m}");
         }
     }
 }

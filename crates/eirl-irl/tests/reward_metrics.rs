@@ -9,10 +9,10 @@ use rand_chacha::ChaCha8Rng;
 
 fn windy_slippery() -> GridWorld {
     GridWorld::new(
-        GridMap::builtin("8x8").unwrap(),
+        GridMap::builtin("8x8").expect("a built-in map"),
         WorldParams { dynamics: Dynamics::slippery(0.8, 0.2), ..Default::default() },
     )
-    .unwrap()
+    .expect("a built-in map")
 }
 
 fn random_reward(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {

@@ -44,7 +44,8 @@ fn soft_arrays<'py>(py: Python<'py>, soft: &SoftValueIteration) -> PyResult<Soft
 }
 
 /// `(V, Q, pi)` as numpy arrays.
-type SoftArrays<'py> = (Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>);
+type SoftArrays<'py> =
+    (Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>);
 
 /// Soft value iteration at temperature 1 for the entry reward `state_reward` (one float per
 /// state): `(V, Q, pi)`, V of shape (S,) and Q, pi (S, 4) discounted (γ < 1, to `tol` on V), or
@@ -149,7 +150,10 @@ impl PyMce {
         let d = PyDict::new(py);
         d.set_item("grad_norm", h.iter().map(|x| x.grad_norm).collect::<Vec<f64>>().into_pyarray(py))?;
         d.set_item("objective", h.iter().map(|x| x.objective).collect::<Vec<f64>>().into_pyarray(py))?;
-        d.set_item("log_likelihood", h.iter().map(|x| x.log_likelihood).collect::<Vec<f64>>().into_pyarray(py))?;
+        d.set_item(
+            "log_likelihood",
+            h.iter().map(|x| x.log_likelihood).collect::<Vec<f64>>().into_pyarray(py),
+        )?;
         Ok(d)
     }
 

@@ -8,8 +8,11 @@ use nalgebra::{DMatrix, DVector};
 
 fn worlds() -> Vec<GridWorld> {
     let mk = |map: &str, d: Dynamics| {
-        GridWorld::new(GridMap::builtin(map).unwrap(), WorldParams { dynamics: d, ..Default::default() })
-            .unwrap()
+        GridWorld::new(
+            GridMap::builtin(map).expect("a built-in map and valid dynamics"),
+            WorldParams { dynamics: d, ..Default::default() },
+        )
+        .expect("a built-in map and valid dynamics")
     };
     vec![
         mk("4x4", Dynamics::slippery(1.0 / 3.0, 0.0)),
@@ -62,7 +65,7 @@ fn dense_occupancy(world: &GridWorld, p: &[f64], pi: &[f64], gamma: f64) -> Vec<
     }
     let mut e = DVector::<f64>::zeros(n);
     e[world.map().start()] = 1.0;
-    m.lu().solve(&e).unwrap().iter().copied().collect()
+    m.lu().solve(&e).expect("a regular system").iter().copied().collect()
 }
 
 fn close(a: &[f64], b: &[f64], tol: f64, what: &str) {
