@@ -36,6 +36,14 @@ fn bench(c: &mut Criterion) {
         })
     });
 
+    g.bench_function("soft_backup_8x8_slippery_h200", |b| {
+        b.iter(|| soft_value_iteration(black_box(&slippery), &r, &params).expect("soft"))
+    });
+    let pi = soft_value_iteration(&slippery, &r, &params).expect("soft").policy;
+    g.bench_function("occupancy_8x8_slippery_h200", |b| {
+        b.iter(|| state_occupancy(black_box(&slippery), &pi, 0.99, Some(200)).expect("occupancy"))
+    });
+
     let world = GridWorld::deterministic(GridMap::builtin("8x8").expect("built-in map")).expect("world");
     let demos = Demonstrations::from_actions(&world, &EXPERTS).expect("expert paths");
     let mce = MceParams::default();

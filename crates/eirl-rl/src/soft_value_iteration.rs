@@ -126,45 +126,82 @@ impl SoftValueIteration {
     }
 }
 
-/// `Σ_{s'} T[s,a,s'] r(s')` for every `(s, a)` of a non-terminal `s` (0 on terminal states).
-fn expected_entry_reward(world: &GridWorld, r: &[f64]) -> Vec<f64> {
-    let (model, map) = (world.model(), world.map());
-    let n = world.n_states();
-    let mut rq = vec![0.0; 4 * n];
-    for s in (0..n).filter(|&s| !map.is_terminal(s)) {
-        for a in 0..4 {
-            let (next, prob) = model.row(s, a);
-            rq[4 * s + a] = next.iter().zip(prob).map(|(&t, &p)| p * r[t as usize]).sum();
+/// The model's rows padded to one width `K` (the longest row), laid out `[s][k][a]` so that the
+/// four actions of a state are summed side by side, with `Σ_{s'} T[s,a,s'] r(s')` per `(s, a)`
+/// (0 on terminal states). Padding entries have probability 0.
+struct Ell {
+    width: usize,
+    to: Vec<u32>,
+    p: Vec<f64>,
+    rq: Vec<f64>,
+}
+
+impl Ell {
+    fn new(world: &GridWorld, r: &[f64]) -> Self {
+        let (model, map) = (world.model(), world.map());
+        let n = world.n_states();
+        let width =
+            (0..n).flat_map(|s| (0..4).map(move |a| (s, a))).map(|(s, a)| model.row(s, a).0.len()).max();
+        let width = width.unwrap_or(1).max(1);
+        let mut to = vec![0u32; n * width * 4];
+        let mut p = vec![0.0; n * width * 4];
+        let mut rq = vec![0.0; 4 * n];
+        for s in (0..n).filter(|&s| !map.is_terminal(s)) {
+            for a in 0..4 {
+                let (next, prob) = model.row(s, a);
+                rq[4 * s + a] = next.iter().zip(prob).map(|(&t, &pt)| pt * r[t as usize]).sum();
+                for k in 0..width {
+                    let o = (s * width + k) * 4 + a;
+                    (to[o], p[o]) = if k < next.len() { (next[k], prob[k]) } else { (s as u32, 0.0) };
+                }
+            }
         }
+        Self { width, to, p, rq }
     }
-    rq
+
+    /// The four `Q(s, a) = Σ_{s'} T[s,a,s'] (r(s') + γ V(s'))` of state `s`.
+    #[inline]
+    fn q_row(&self, gamma: f64, v_next: &[f64], s: usize) -> [f64; 4] {
+        let base = s * self.width * 4;
+        let mut acc = [0.0; 4];
+        for k in 0..self.width {
+            let o = base + 4 * k;
+            let (to, p) = (&self.to[o..o + 4], &self.p[o..o + 4]);
+            for a in 0..4 {
+                acc[a] += p[a] * v_next[to[a] as usize];
+            }
+        }
+        let rq = &self.rq[4 * s..4 * s + 4];
+        [rq[0] + gamma * acc[0], rq[1] + gamma * acc[1], rq[2] + gamma * acc[2], rq[3] + gamma * acc[3]]
+    }
+}
+
+/// `(m, e, Σe)` with `m = max_a Q(s,a)` and `e_a = exp(Q(s,a) − m)` (1 for the maximum, no
+/// `exp` spent on it), so that `V = m + ln Σe` and `π_a = e_a / Σe`.
+#[inline]
+fn shifted_exp(qa: &[f64; 4]) -> (f64, [f64; 4], f64) {
+    let m = qa.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let e = qa.map(|x| if x == m { 1.0 } else { (x - m).exp() });
+    (m, e, e.iter().sum())
 }
 
 /// One soft backup of state `s`: writes `Q(s,·)` and `π(·|s)`, returns `V(s)`.
 #[inline]
-fn backup_state(
-    world: &GridWorld,
-    rq: &[f64],
-    gamma: f64,
-    v_next: &[f64],
-    s: usize,
-    q: &mut [f64],
-    pi: &mut [f64],
-) -> f64 {
-    let model = world.model();
-    let mut qa = [0.0; 4];
-    for (a, slot) in qa.iter_mut().enumerate() {
-        let (next, prob) = model.row(s, a);
-        let ev: f64 = next.iter().zip(prob).map(|(&t, &p)| p * v_next[t as usize]).sum();
-        *slot = rq[4 * s + a] + gamma * ev;
-    }
-    let m = qa.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let e = qa.map(|x| (x - m).exp());
-    let z: f64 = e.iter().sum();
+fn backup_state(ell: &Ell, gamma: f64, v_next: &[f64], s: usize, q: &mut [f64], pi: &mut [f64]) -> f64 {
+    let qa = ell.q_row(gamma, v_next, s);
+    let (m, e, z) = shifted_exp(&qa);
+    let inv = 1.0 / z;
     for a in 0..4 {
         q[a] = qa[a];
-        pi[a] = e[a] / z;
+        pi[a] = e[a] * inv;
     }
+    m + z.ln()
+}
+
+/// `V(s)` of one soft backup, without `Q` or `π`.
+#[inline]
+fn backup_value(ell: &Ell, gamma: f64, v: &[f64], s: usize) -> f64 {
+    let (m, _, z) = shifted_exp(&ell.q_row(gamma, v, s));
     m + z.ln()
 }
 
@@ -197,7 +234,7 @@ pub fn soft_value_iteration(
 ) -> Result<SoftValueIteration> {
     params.check()?;
     let reward = Reward::PerState(state_reward);
-    let rq = expected_entry_reward(world, &reward.entry_rewards(world)?);
+    let ell = Ell::new(world, &reward.entry_rewards(world)?);
     let map = world.map();
     let n = world.n_states();
     let gamma = params.gamma;
@@ -221,8 +258,7 @@ pub fn soft_value_iteration(
                 let q_t = &mut q[t * 4 * n..(t + 1) * 4 * n];
                 let pi_t = &mut policy[t * 4 * n..(t + 1) * 4 * n];
                 for &s in &live {
-                    v_t[s] =
-                        backup_state(world, &rq, gamma, v_next, s, &mut q_t[4 * s..], &mut pi_t[4 * s..]);
+                    v_t[s] = backup_state(&ell, gamma, v_next, s, &mut q_t[4 * s..], &mut pi_t[4 * s..]);
                 }
                 terminal_rows(q_t, pi_t);
             }
@@ -247,7 +283,7 @@ pub fn soft_value_iteration(
                 iterations += 1;
                 residual = 0.0;
                 for &s in &live {
-                    let new = backup_state(world, &rq, gamma, &v, s, &mut q[4 * s..], &mut policy[4 * s..]);
+                    let new = backup_value(&ell, gamma, &v, s);
                     residual = f64::max(residual, (new - v[s]).abs());
                     v[s] = new;
                 }
@@ -258,9 +294,9 @@ pub fn soft_value_iteration(
             if residual.is_nan() || residual * factor >= params.tol {
                 return Err(Error::NotConverged { iterations, residual, tol: params.tol });
             }
-            // Q and π from the final V (the in-place sweep computed them from a mix of old and new).
+            // Q and π from the final V.
             for &s in &live {
-                backup_state(world, &rq, gamma, &v, s, &mut q[4 * s..], &mut policy[4 * s..]);
+                backup_state(&ell, gamma, &v, s, &mut q[4 * s..], &mut policy[4 * s..]);
             }
             terminal_rows(&mut q, &mut policy);
             Ok(SoftValueIteration { horizon: None, n_states: n, values: v, q, policy, iterations, residual })
@@ -299,26 +335,58 @@ fn check_stochastic(policy: &[f64], n: usize, horizon: Option<usize>) -> Result<
     Ok(slices)
 }
 
-/// Moves the mass `x` one step under policy slice `pi` (`S × 4`): `next = γ P̃_πᵀ x`, with the
-/// rows of terminal states zeroed (absorbed).
-#[inline]
-fn propagate(world: &GridWorld, live: &[usize], pi: &[f64], gamma: f64, x: &[f64], next: &mut [f64]) {
-    let model = world.model();
-    next.fill(0.0);
-    for &s in live {
-        let xs = x[s];
-        if xs == 0.0 {
-            continue;
+/// The model's entries from non-terminal states, grouped by target: entry `e` of target `t`
+/// (`off[t] ≤ e < off[t + 1]`) comes from row `row[e] = 4s + a` with probability `p[e]`.
+struct Incoming {
+    off: Vec<usize>,
+    row: Vec<u32>,
+    p: Vec<f64>,
+}
+
+impl Incoming {
+    fn new(world: &GridWorld, live: &[usize]) -> Self {
+        let (model, n) = (world.model(), world.n_states());
+        let mut count = vec![0usize; n + 1];
+        for &s in live {
+            for a in 0..4 {
+                for &t in model.row(s, a).0 {
+                    count[t as usize + 1] += 1;
+                }
+            }
         }
-        for a in 0..4 {
-            let w = gamma * pi[4 * s + a] * xs;
-            if w == 0.0 {
-                continue;
+        for t in 0..n {
+            count[t + 1] += count[t];
+        }
+        let off = count.clone();
+        let total = off[n];
+        let (mut row, mut p) = (vec![0u32; total], vec![0.0; total]);
+        for &s in live {
+            for a in 0..4 {
+                let (to, prob) = model.row(s, a);
+                for (&t, &pt) in to.iter().zip(prob) {
+                    let slot = &mut count[t as usize];
+                    row[*slot] = (4 * s + a) as u32;
+                    p[*slot] = pt;
+                    *slot += 1;
+                }
             }
-            let (to, p) = model.row(s, a);
-            for (&t, &pt) in to.iter().zip(p) {
-                next[t as usize] += w * pt;
+        }
+        Self { off, row, p }
+    }
+
+    /// `next = γ P̃_πᵀ x` for policy slice `pi` (`S × 4`), the rows of terminal states left out
+    /// (their mass is absorbed); `y` is scratch of length `4S`.
+    #[inline]
+    fn propagate(&self, live: &[usize], pi: &[f64], gamma: f64, x: &[f64], y: &mut [f64], next: &mut [f64]) {
+        for &s in live {
+            let xs = gamma * x[s];
+            for a in 0..4 {
+                y[4 * s + a] = pi[4 * s + a] * xs;
             }
+        }
+        for (t, out) in next.iter_mut().enumerate() {
+            let (lo, hi) = (self.off[t], self.off[t + 1]);
+            *out = self.row[lo..hi].iter().zip(&self.p[lo..hi]).map(|(&r, &p)| y[r as usize] * p).sum();
         }
     }
 }
@@ -355,9 +423,11 @@ pub fn state_occupancy(
     let slices = check_stochastic(policy, n, horizon)?;
     let map = world.map();
     let live: Vec<usize> = (0..n).filter(|&s| !map.is_terminal(s)).collect();
+    let incoming = Incoming::new(world, &live);
     let mut d = vec![0.0; n];
     let mut x = vec![0.0; n];
     let mut next = vec![0.0; n];
+    let mut y = vec![0.0; 4 * n];
     x[map.start()] = 1.0;
     match horizon {
         Some(h) => {
@@ -367,7 +437,8 @@ pub fn state_occupancy(
                     break;
                 }
                 let slice = if slices == 1 { 0 } else { t };
-                propagate(world, &live, &policy[slice * 4 * n..(slice + 1) * 4 * n], gamma, &x, &mut next);
+                let pi = &policy[slice * 4 * n..(slice + 1) * 4 * n];
+                incoming.propagate(&live, pi, gamma, &x, &mut y, &mut next);
                 std::mem::swap(&mut x, &mut next);
             }
             Ok(d)
@@ -383,7 +454,7 @@ pub fn state_occupancy(
                 if mass * factor < OCCUPANCY_TOL {
                     return Ok(d);
                 }
-                propagate(world, &live, policy, gamma, &x, &mut next);
+                incoming.propagate(&live, policy, gamma, &x, &mut y, &mut next);
                 std::mem::swap(&mut x, &mut next);
             }
             let left: f64 = x.iter().sum();
