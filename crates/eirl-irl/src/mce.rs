@@ -22,7 +22,7 @@ use crate::error::{Error, Result};
 use crate::features::{Features, dot};
 use crate::lbfgs::{Eval, LbfgsStatus, minimize};
 use eirl_gridworld::GridWorld;
-use eirl_rl::{SoftValueIteration, SoftViParams, greedy_policy, soft_value_iteration, state_occupancy};
+use eirl_rl::{SoftValueIteration, SoftViParams, greedy_policy, soft_value_iteration_from, state_occupancy};
 use std::time::Instant;
 
 /// Weights past this size in the sup norm end a run with [`Error::Diverged`].
@@ -281,7 +281,9 @@ pub fn mce_irl(
     let accepted = std::cell::Cell::new(0usize);
     let mut history = Vec::new();
 
-    // f(w) = −L(w), ∇f = Φᵀ D_w − μ_E + λw.
+    // f(w) = −L(w), ∇f = Φᵀ D_w − μ_E + λw. Each discounted soft backup starts from the values
+    // of the previous evaluation (same accuracy, fewer sweeps).
+    let mut warm: Option<Vec<f64>> = None;
     let eval = |w: &[f64]| -> Result<Eval<Point>> {
         evaluations.set(evaluations.get() + 1);
         if let Some(j) = w.iter().position(|x| x.is_nan() || x.abs() > MCE_MAX_WEIGHT) {
@@ -295,7 +297,10 @@ pub fn mce_irl(
             });
         }
         let r = features.state_reward(w)?;
-        let soft = soft_value_iteration(world, &r, &soft_params)?;
+        let soft = soft_value_iteration_from(world, &r, &soft_params, warm.as_deref())?;
+        if params.horizon.is_none() {
+            warm = Some(soft.values.clone());
+        }
         let occupancy = state_occupancy(world, &soft.policy, gamma, params.horizon)?;
         let mu = features.weighted_sum(&occupancy);
         let v0 = soft.values_at(0)[s0];

@@ -59,5 +59,7 @@ pub use policy::greedy_policy;
 pub use q_learning::{Behaviour, Epsilon, QLearning, QParams, q_learning};
 pub use reward::Reward;
 pub use shortest_paths::{bfs_distance, count_shortest_paths, enumerate_shortest_paths};
-pub use soft_value_iteration::{SoftValueIteration, SoftViParams, soft_value_iteration, state_occupancy};
+pub use soft_value_iteration::{
+    SoftValueIteration, SoftViParams, soft_value_iteration, soft_value_iteration_from, state_occupancy,
+};
 pub use value_iteration::{ValueIteration, ViParams, value_iteration};

@@ -232,7 +232,27 @@ pub fn soft_value_iteration(
     state_reward: &[f64],
     params: &SoftViParams,
 ) -> Result<SoftValueIteration> {
+    soft_value_iteration_from(world, state_reward, params, None)
+}
+
+/// [`soft_value_iteration`] whose discounted sweeps start from `initial` values (one finite value
+/// per state; terminal entries are ignored) instead of `V = 0` — for a sequence of nearby rewards,
+/// as in MCE IRL, where the previous solution is a close start. The stopping rule, and so the
+/// accuracy, is the same; with a horizon `initial` is not used.
+///
+/// # Errors
+/// As [`soft_value_iteration`], and [`Error::GridWorld`] for `initial` of the wrong length or
+/// with a NaN or infinite entry.
+pub fn soft_value_iteration_from(
+    world: &GridWorld,
+    state_reward: &[f64],
+    params: &SoftViParams,
+    initial: Option<&[f64]>,
+) -> Result<SoftValueIteration> {
     params.check()?;
+    if let Some(v0) = initial {
+        world.check_state_vector("initial values", v0)?;
+    }
     let reward = Reward::PerState(state_reward);
     let ell = Ell::new(world, &reward.entry_rewards(world)?);
     let map = world.map();
@@ -274,6 +294,11 @@ pub fn soft_value_iteration(
         }
         None => {
             let mut v = vec![0.0; n];
+            if let Some(v0) = initial {
+                for &s in &live {
+                    v[s] = v0[s];
+                }
+            }
             let mut q = vec![0.0; n * 4];
             let mut policy = vec![0.0; n * 4];
             let factor = if gamma > 0.0 { gamma / (1.0 - gamma) } else { 0.0 };

@@ -200,3 +200,23 @@ fn bad_input_is_a_typed_error() {
     assert!(state_occupancy(world, &timed, 0.9, Some(4)).is_err());
     assert!(state_occupancy(world, &timed, 0.9, None).is_err());
 }
+
+#[test]
+fn a_warm_start_reaches_the_same_fixed_point() {
+    let world = &worlds()[1];
+    let r = reward(world.n_states());
+    let params = SoftViParams { tol: 1e-13, ..SoftViParams::default() };
+    let cold = soft_value_iteration(world, &r, &params).unwrap();
+    let near: Vec<f64> = r.iter().map(|x| 1.01 * x).collect();
+    let start = soft_value_iteration(world, &near, &params).unwrap().values;
+    let warm = eirl_rl::soft_value_iteration_from(world, &r, &params, Some(&start)).unwrap();
+    close(&warm.values, &cold.values, 1e-12, "V");
+    close(&warm.policy, &cold.policy, 1e-12, "pi");
+    assert!(warm.iterations < cold.iterations, "{} vs {}", warm.iterations, cold.iterations);
+    let mut bad = start.clone();
+    bad[0] = f64::NAN;
+    assert!(matches!(
+        eirl_rl::soft_value_iteration_from(world, &r, &params, Some(&bad)),
+        Err(Error::GridWorld(_))
+    ));
+}
