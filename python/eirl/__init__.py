@@ -23,6 +23,7 @@ from ._eirl import (
     PlanningError,
     QLearningResult,
     SolverError,
+    ValueIterationResult,
     WindowError,
     __version__,
     apprenticeship,
@@ -70,6 +71,7 @@ __all__ = [
     "PlanningError",
     "QLearningResult",
     "SolverError",
+    "ValueIterationResult",
     "WindowError",
     "__version__",
     "apprenticeship",
@@ -95,4 +97,10 @@ __all__ = [
     "soft_value_iteration",
     "state_occupancy",
     "wnfg",
+    "transfer",
+    "TransferResult",
 ]
+
+# The transfer benchmark (Python front end on ``eirl_irl::transfer``); imported last because it
+# uses the names above.
+from .benchmark import TransferResult, transfer  # noqa: E402

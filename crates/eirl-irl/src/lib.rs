@@ -47,6 +47,7 @@ mod channel;
 mod demonstrations;
 mod error;
 mod expectations;
+mod experts;
 mod features;
 mod lbfgs;
 mod max_margin;
@@ -56,6 +57,7 @@ mod mixture;
 mod operators;
 mod planner;
 mod reward_metrics;
+pub mod transfer;
 mod voting;
 
 pub use apprenticeship::{
@@ -68,6 +70,7 @@ pub use expectations::{
     EXACT_TOL, Policy, discounted_occupancy, empirical_expectations, feature_expectations,
     feature_expectations_mc,
 };
+pub use experts::{ExpertRule, ExpertSet, expert_set};
 pub use features::Features;
 pub use max_margin::{MarginSolution, max_margin};
 pub use mcap_io::{EPISODE_TOPIC, STEP_TOPIC, from_mcap_bytes, read_mcap, to_mcap_bytes, write_mcap};
@@ -76,4 +79,5 @@ pub use mixture::{Mixture, nearest_mixture};
 pub use operators::{OperatorModel, OperatorReward, ProtocolParams, simulate_operators};
 pub use planner::{ExpertGuide, eirl_plan};
 pub use reward_metrics::{epic, evd, policy_value};
+pub use transfer::{Horizon, expand_map_spec, load_map_spec};
 pub use voting::Voting;

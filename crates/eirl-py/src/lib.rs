@@ -13,6 +13,7 @@ mod irl;
 mod mce;
 mod pipeline;
 mod rl;
+mod transfer;
 
 /// The `eirl._eirl` extension module.
 #[pymodule]
@@ -25,5 +26,6 @@ fn _eirl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     mce::register(m)?;
     graph::register(m)?;
     pipeline::register(m)?;
+    transfer::register(m)?;
     Ok(())
 }

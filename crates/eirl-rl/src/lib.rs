@@ -46,6 +46,7 @@ mod q_learning;
 mod reward;
 mod shortest_paths;
 mod soft_value_iteration;
+mod sparse;
 mod value_iteration;
 
 pub use astar::{
@@ -53,7 +54,8 @@ pub use astar::{
 };
 pub use error::{Error, Result};
 pub use evaluation::{
-    Evaluation, MASS_CUTOFF, Outcome, Trajectory, check_policy, evaluate_exact, evaluate_monte_carlo, rollout,
+    Evaluation, Horizon, MASS_CUTOFF, Outcome, SOLVE_TOL, Trajectory, check_policy, evaluate_exact,
+    evaluate_exact_with, evaluate_monte_carlo, rollout,
 };
 pub use policy::greedy_policy;
 pub use q_learning::{Behaviour, Epsilon, QLearning, QParams, q_learning};
@@ -62,4 +64,6 @@ pub use shortest_paths::{bfs_distance, count_shortest_paths, enumerate_shortest_
 pub use soft_value_iteration::{
     SoftValueIteration, SoftViParams, soft_value_iteration, soft_value_iteration_from, state_occupancy,
 };
-pub use value_iteration::{ValueIteration, ViParams, value_iteration};
+pub use value_iteration::{
+    SweepOrder, ValueIteration, ViOptions, ViParams, ViSolver, value_iteration, value_iteration_with,
+};
