@@ -236,7 +236,8 @@ struct Point {
 /// do not fit the map; [`Error::NoDemonstrations`] or [`Error::InvalidTrajectory`] for
 /// demonstrations that do not fit the world or the horizon; [`Error::Diverged`] when the
 /// objective or gradient stops being finite or the weights grow past [`MCE_MAX_WEIGHT`]; errors
-/// of the soft backup ([`Error::Rl`]). A run that ends above `grad_tol` is not an error: its
+/// of the soft backup ([`Error::Rl`]); [`Error::GridWorld`] with `Interrupted` when the
+/// caller's stop flag is set (checked before every evaluation). A run that ends above `grad_tol` is not an error: its
 /// [`MceReport::status`] says so.
 ///
 /// # Examples
@@ -286,6 +287,7 @@ pub fn mce_irl(
     let mut warm: Option<Vec<f64>> = None;
     let eval = |w: &[f64]| -> Result<Eval<Point>> {
         evaluations.set(evaluations.get() + 1);
+        eirl_gridworld::limits::check_interrupt()?;
         if let Some(j) = w.iter().position(|x| x.is_nan() || x.abs() > MCE_MAX_WEIGHT) {
             return Err(Error::Diverged {
                 iteration: accepted.get(),

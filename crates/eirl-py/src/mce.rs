@@ -3,8 +3,9 @@
 //!
 //! Arrays: rewards, values, occupancies and weights are float64; Q and policies float64 of shape
 //! `(S, 4)`, or `(H, S, 4)` with a horizon (`V` then `(H, S)`). Every long call runs with the
-//! GIL released. Errors: bad input → `InvalidInputError` (or its subclasses), a divergent run →
-//! `SolverError`, a soft backup that does not converge → `PlanningError`.
+//! GIL released (`mce_irl` interruptibly: Ctrl-C raises `KeyboardInterrupt`). Errors: bad input
+//! → `InvalidInputError` (or its subclasses), a divergent run → `SolverError`, a soft backup that
+//! does not converge → `PlanningError`.
 
 use crate::errors::err;
 use crate::gridworld::PyGridWorld;
@@ -216,7 +217,8 @@ fn mce_irl(
     let phi = features_from(&world, features)?;
     let params = MceParams { gamma, horizon, l2, grad_tol, max_iter, ..MceParams::default() };
     let demos = demos.inner.clone();
-    let report = py.detach(|| eirl_irl::mce_irl(&world, &phi, &demos, &params)).map_err(irl_err)?;
+    let report =
+        crate::interrupt::run(py, || eirl_irl::mce_irl(&world, &phi, &demos, &params))?.map_err(irl_err)?;
     Ok(PyMce { report, features: phi })
 }
 
