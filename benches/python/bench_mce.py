@@ -94,12 +94,12 @@ def main() -> None:
     print(f"one MCE iteration, 8x8 slippery, horizon {HORIZON}, γ = {GAMMA} (best of {args.repeats})")
     print(f"  imitation mce_partition_fh + mce_occupancy_measures  {t_im * 1e3:9.3f} ms")
     print(f"  eirl from Python (soft_value_iteration + state_occupancy) {t_py * 1e3:9.3f} ms  {t_im / t_py:7.1f}x")
+    verdict = "meets" if t_im / t_py >= 100 else "MISSES"
+    print(f"eirl / imitation = {t_im / t_py:.0f}x (same run, best of {args.repeats} each): {verdict} the 100x target")
     if rust is not None:
         t_rs, path = rust
-        verdict = "meets" if t_im / t_rs >= 100 else "MISSES"
-        print(f"  Rust alone (criterion {BENCH_ID})                  {t_rs * 1e3:9.3f} ms  {t_im / t_rs:7.1f}x")
-        print(f"Rust / imitation = {t_im / t_rs:.0f}x: {verdict} the 100x target; Rust figure from {path}")
-
+        print(f"  Rust alone: {t_rs * 1e3:.3f} ms = {t_im / t_rs:.0f}x (criterion's estimate, a mean over its "
+              f"samples taken in another run; {path})")
 
 if __name__ == "__main__":
     main()
