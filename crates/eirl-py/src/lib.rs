@@ -11,6 +11,7 @@ mod graph;
 mod gridworld;
 mod interrupt;
 mod irl;
+mod mce;
 mod pipeline;
 mod rl;
 mod transfer;
@@ -23,6 +24,7 @@ fn _eirl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     gridworld::register(m)?;
     rl::register(m)?;
     irl::register(m)?;
+    mce::register(m)?;
     graph::register(m)?;
     pipeline::register(m)?;
     transfer::register(m)?;
