@@ -42,6 +42,9 @@ SWEEP_ACCURACIES = (1.0, 0.9, 0.6, 0.4)
 #: Planning rules on a target map (ARCHITECTURE.md): the default, the paper's fixed γ, and the
 #: ablation that scales the discount alone.
 HORIZONS = ("time_scaled", "fixed", "discount_only")
+#: How the reward is learned: apprenticeship learning (max-margin, projection) or
+#: maximum-causal-entropy IRL (mce, one source map).
+REWARD_METHODS = ("max-margin", "projection", "mce")
 #: Method names, in report order, with their labels.
 LABELS: dict[str, str] = {
     "eirl": "EIRL (VI, time-scaled)",
@@ -245,8 +248,8 @@ def transfer(
     numbers do not depend on it)."""
     if horizon not in HORIZONS:
         raise ValueError(f"unknown horizon {horizon!r}: use one of {', '.join(HORIZONS)}")
-    if method not in ("max-margin", "projection"):
-        raise ValueError(f"unknown reward method {method!r}: use max-margin or projection")
+    if method not in REWARD_METHODS:
+        raise ValueError(f"unknown reward method {method!r}: use one of {', '.join(REWARD_METHODS)}")
     for name, v, lo in (("shaped_seeds", shaped_seeds, 1), ("episodes", episodes, 1), ("jobs", jobs, 0), ("chunk", chunk, 1)):
         if not isinstance(v, int) or v < lo:
             raise ValueError(f"{name} must be a whole number >= {lo}, got {v!r}")
@@ -456,7 +459,7 @@ def blocks(res: TransferResult, figures: dict[str, str]) -> list[Any]:
         (
             "p",
             f"The reward was learned on the `{s['source_map']}` map from {eirl_r['experts']} expert trajectories "
-            f"({eirl_r['rule']}) of {eirl_r['trajectories']} ({s['demos']}), max-margin at γ₀ = {s['gamma0']}; it is "
+            f"({eirl_r['rule']}) of {eirl_r['trajectories']} ({s['demos']}), {s['method']} at γ₀ = {s['gamma0']}; it is "
             f"planned on {s['map_count']} held-out maps ({', '.join(f'`{m}`' for m in s['maps'])}) by the "
             f"`{s['horizon']}` rule, wind-free, and evaluated exactly under wind.",
         ),
@@ -563,7 +566,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--source-map", default="8x8", help="the map the demonstrations are on (default 8x8)")
     p.add_argument("--train-maps", nargs="+", default=[],
                    help="more maps the simulated operators demonstrate on, pooled with --source-map (specs)")  # fmt: skip
-    p.add_argument("--method", choices=("max-margin", "projection"), default="max-margin", help="reward method")
+    p.add_argument("--method", choices=REWARD_METHODS, default="max-margin",
+                   help="how the reward is learned (default max-margin; mce: one source map)")  # fmt: skip
     p.add_argument("--horizon", choices=HORIZONS, default="time_scaled",
                    help="planning rule on a target map (default time_scaled; fixed: the paper's γ = 0.9; "
                         "discount_only: the ablation)")  # fmt: skip

@@ -48,6 +48,7 @@ use crate::error::{Error, Result};
 use crate::expectations::{Policy, discounted_occupancy, empirical_expectations};
 use crate::experts::{ExpertRule, expert_set};
 use crate::features::Features;
+use crate::mce::{MceParams, mce_irl};
 use crate::operators::{OperatorModel, OperatorReward, ProtocolParams, simulate_operators};
 use crate::voting::Voting;
 use eirl_gridworld::{Action, Dynamics, GridMap, GridWorld, RewardSchedule};
@@ -199,8 +200,11 @@ pub struct SourceConfig {
     pub seed: u64,
     /// Fewest qualified trajectories before the rule is relaxed ([`expert_set`]). Default 3.
     pub min_qualified: usize,
-    /// `"max-margin"` or `"projection"`. Default max-margin.
+    /// `"max-margin"`, `"projection"` (apprenticeship learning) or `"mce"` (maximum-causal-entropy
+    /// IRL, one source map). Default max-margin.
     pub method: String,
+    /// L2 regularisation of MCE IRL. Default 0.
+    pub l2: f64,
     /// Discount of the learning, `γ₀`. Default 0.9.
     pub gamma: f64,
     /// Stopping margin. Default 1e-3.
@@ -223,6 +227,7 @@ impl Default for SourceConfig {
             seed: 0,
             min_qualified: 3,
             method: "max-margin".into(),
+            l2: 0.0,
             gamma: 0.9,
             epsilon: 1e-3,
             max_iter: 50,
@@ -352,7 +357,15 @@ pub fn learn_pooled(
     features: FeatureKind,
     cfg: &SourceConfig,
 ) -> Result<LearnedReward> {
-    let method: Method = cfg.method.parse()?;
+    let mce = cfg.method == "mce";
+    let method: Method = if mce { Method::MaxMargin } else { cfg.method.parse()? };
+    if mce && sources.len() > 1 {
+        return Err(Error::InvalidParameter {
+            name: "method",
+            value: "\"mce\"".into(),
+            why: "maximum-causal-entropy IRL learns on one map: drop the training maps or use max-margin",
+        });
+    }
     let used = if features == FeatureKind::OneHot { &sources[..sources.len().min(1)] } else { sources };
     let mut sets = Vec::new();
     let mut last_err = None;
@@ -398,14 +411,22 @@ pub fn learn_pooled(
         .zip(&weights)
         .map(|(((_, set), phi), &weight)| PooledMap { world: &set.world, features: phi, weight })
         .collect();
-    let report = apprenticeship_pooled(&maps, &mu_e, &params)?;
+    let (w, status, iterations) = if mce {
+        let (_, set) = &sets[0];
+        let p = MceParams { gamma: cfg.gamma, l2: cfg.l2, ..MceParams::default() };
+        let r = mce_irl(&set.world, &phis[0], &set.demos, &p)?;
+        (r.w.clone(), r.status.as_str().to_owned(), r.iterations)
+    } else {
+        let r = apprenticeship_pooled(&maps, &mu_e, &params)?;
+        (r.w().to_vec(), r.status.as_str().to_owned(), r.iterations)
+    };
     let defaults: Vec<Features> = sets.iter().map(|(w, _)| Features::default_for(w.map())).collect();
     let all_demos =
         Demonstrations::new(used.iter().flat_map(|(_, d)| d.trajectories.iter().cloned()).collect());
     Ok(LearnedReward {
         name: name.into(),
         features,
-        w: report.w().to_vec(),
+        w,
         source_map: sets[0].0.map().to_rows(),
         source_maps: sets.len(),
         source_length: bfs_distance(sets[0].0.map()).unwrap_or(1),
@@ -419,8 +440,8 @@ pub fn learn_pooled(
         executed_accuracy: executed_accuracy(&all_demos),
         mu_expert: pooled_mu(&defaults)?,
         mu_error: None,
-        status: report.status.as_str().into(),
-        iterations: report.iterations,
+        status,
+        iterations,
     })
 }
 
