@@ -14,8 +14,13 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from hypothesis.configuration import set_hypothesis_home_dir
 
 import eirl
+
+# Whatever hypothesis stores goes to a temporary folder, removed at exit, not to tests/.
+_HOME = tempfile.TemporaryDirectory(prefix="eirl-hypothesis-")
+set_hypothesis_home_dir(_HOME.name)
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE_MODEL = (ROOT / "tests" / "fixtures" / "decoder" / "pruned.safetensors").read_bytes()
@@ -30,6 +35,9 @@ SETTINGS = settings(
 PIECES = st.sampled_from(["S", "F", "H", "G", "\n", "/", "#", " ", "random:", ":", "8x8", "4x4", "x", "é"])
 NUMBERS = st.one_of(st.integers(-10, 10**25).map(str), st.floats(allow_nan=True).map(repr))
 MAPLIKE = st.lists(st.one_of(PIECES, NUMBERS), max_size=60).map("".join)
+# Any text, without hypothesis's Unicode tables (building them took a minute on this machine).
+CHARS = st.integers(0, 0x10FFFF).filter(lambda c: not 0xD800 <= c < 0xE000).map(chr)
+TEXT = st.lists(CHARS, max_size=200).map("".join)
 
 
 def _check_map(m: eirl.GridMap) -> None:
@@ -40,7 +48,7 @@ def _check_map(m: eirl.GridMap) -> None:
 
 
 @SETTINGS
-@given(st.one_of(st.text(max_size=200), MAPLIKE))
+@given(st.one_of(TEXT, MAPLIKE))
 def test_map_parser_gives_a_map_or_a_map_error(text: str) -> None:
     try:
         m = eirl.GridMap.parse(text)
@@ -148,7 +156,7 @@ def test_model_loader_gives_a_decoder_or_a_model_file_error(
         st.integers(-(2**70), 2**70),
         st.floats(allow_nan=True),
         st.lists(st.integers(-10, 2**64), max_size=6),
-        st.text(max_size=10),
+        st.lists(CHARS, max_size=10).map("".join),
         st.none(),
     ),
 )

@@ -34,8 +34,7 @@ impl Default for AstarOptions {
 }
 
 /// A reusable A* search: flat per-state arrays and a binary heap, reset in time proportional to
-/// the nodes the last search touched (so many searches on one map, as in [`astar_policy`], do
-/// not pay `O(S)` each).
+/// the nodes the last search touched (so many searches on one map do not pay `O(S)` each).
 #[derive(Debug, Clone)]
 pub struct Astar<'m> {
     map: &'m GridMap,
