@@ -283,6 +283,28 @@ CASES: list[Case] = [
          raises="InvalidInputError"),  # fmt: skip
     Case("reward-1e100-finite", 8, "q = eirl.q_learning(world8, episodes=100, state_reward=[1e100] * 64)\n"
          "result = bool(np.all(np.isfinite(q.q)))"),  # fmt: skip
+    # ---- the transfer benchmark (issue 9's bad input) ----------------------------------------------
+    *[
+        Case(f"cli-transfer-{name}", 6, argv=["transfer", *extra, "--out", "t"], needles=needles)
+        for name, extra, needles in [
+            ("spec-malformed", ["--maps", "random:16:0.8"], ("random:SIZE:P:SEED",)),
+            ("spec-inverted", ["--maps", "random:16:0.8:9-3"], ("inverted",)),
+            ("spec-huge", ["--maps", "random:100000:0.8:1"], ("outside",)),
+            ("spec-2**64-seeds", ["--maps", f"random:8:0.8:0-{2**64}"], ("seed",)),
+            ("spec-too-many", ["--maps", f"random:8:0.8:0-{10**9}"], ("at most",)),
+            ("wind-1", ["--winds", "0,1"], ("below 1",)),
+            ("wind-nan", ["--winds", "nan"], ("wind",)),
+            ("seed-2**64", ["--seed", str(2**64)], ("seed",)),
+            ("jobs-negative", ["--jobs", "-1"], ("jobs",)),
+            ("train-overlap", ["--maps", "random:8:0.8:5", "--train-maps", "random:8:0.8:5", "--no-channels"],
+             ("also a target map",)),  # fmt: skip
+            ("mce-pooled", ["--maps", "random:8:0.8:5", "--method", "mce", "--train-maps", "random:8:0.8:6",
+                            "--no-channels", "--episodes", "100", "--shaped-seeds", "1"], ("one map",)),  # fmt: skip
+        ]
+    ],
+    Case("transfer-spec-api", 6, 'eirl.transfer(["random:8:0.8:7-2"])', raises="InvalidInputError"),
+    Case("ctrl-c-cli-transfer", 4, argv=["transfer", "--no-channels", "--quiet", "--out", "t"], rc=130, interrupt=True,
+         needles=("interrupted",)),  # fmt: skip
 ]
 
 

@@ -193,5 +193,5 @@ def test_mce_is_a_reward_method_of_the_benchmark() -> None:
     res = eirl.transfer(["random:8:0.8:420"], method="mce", **dict(FAST, channels=[]))
     assert res.settings["method"] == "mce"
     assert res.source["rewards"][0]["status"] in ("converged", "max_iterations")
-    with pytest.raises(eirl.EirlError, match="one map"):
+    with pytest.raises(ValueError, match="one map"):
         eirl.transfer(["random:8:0.8:420"], method="mce", train_maps=["random:8:0.8:601"], **dict(FAST, channels=[]))

@@ -189,6 +189,17 @@ def decoder_channels(decoder: eirl.Decoder | None) -> list[dict[str, Any]]:
     return out
 
 
+def check_train_maps(specs: Sequence[str], train_maps: Sequence[str], method: str) -> list[str]:
+    """The expanded training maps, checked: disjoint from the targets, and none with mce."""
+    train = expand_maps(train_maps) if train_maps else []
+    overlap = sorted(set(train) & set(specs))
+    if overlap:
+        raise ValueError(f"training map {overlap[0]} is also a target map: the benchmark needs held-out maps")
+    if train and method == "mce":
+        raise ValueError("maximum-causal-entropy IRL (--method mce) learns on one map: drop --train-maps")
+    return train
+
+
 class Progress:
     """A progress bar on stderr (``[####......] 12/60 maps``); silent when ``quiet``."""
 
@@ -261,10 +272,7 @@ def transfer(
     specs = expand_maps(maps)
     t0 = time.perf_counter()
     sweep = list(decoder_channels(decoder) if channels is None else channels)
-    train = expand_maps(train_maps) if train_maps else []
-    overlap = sorted(set(train) & set(specs))
-    if overlap:
-        raise ValueError(f"training map {overlap[0]} is also a target map: the benchmark needs held-out maps")
+    train = check_train_maps(specs, train_maps, method)
     source_cfg = {"map": source_map, "train_maps": train, "method": method, "seed": seed}
     channel = {"name": "file"} if demos is not None else {"name": "perfect"}
     src = json.loads(_eirl.transfer_learn(json.dumps(source_cfg), json.dumps(channel), json.dumps(sweep), demos))
@@ -596,6 +604,7 @@ def run(args: argparse.Namespace) -> int:
     if any(w >= 1.0 for w in args.winds):
         raise ValueError(f"--winds {args.winds}: a wind must be below 1")
     specs = expand_maps(args.maps)
+    check_train_maps(specs, args.train_maps, args.method)
     stages.check_out_dir(args.out, args.force)  # before the long run, not after
     source = stages.load_map(args.source_map)
     demos = stages.load_demos(args.demos, eirl.GridWorld(source)) if args.demos is not None else None
