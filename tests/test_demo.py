@@ -366,6 +366,9 @@ def test_table3_puts_the_demo_map_in_context(tmp_path: Path) -> None:
     assert rn["settings"]["lam"] == 0.5
     # The control could have come out as safe as the headline; it does not.
     assert rn["greedy"]["risk"] > results["methods"][results["headline"]]["greedy"]["risk"]
+    # The figures the README quotes (perfect channel, seed 0).
+    assert (a["min"], a["mean"], a["max"]) == (4, 11, 18)
+    assert rn["greedy"]["risk"] == 20
     report = (tmp_path / "out" / "report.md").read_text(encoding="utf-8")
     assert "A*, all 24 move orders" in report and "Risk-neutral control" in report
     assert "What this map does not show" in report
