@@ -20,23 +20,28 @@ const POLL: Duration = Duration::from_millis(50);
 pub(crate) fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> PyResult<T> {
     let flag = Arc::new(AtomicBool::new(false));
     let (result, raised) = py.detach(|| {
-        let caller = std::thread::current();
         std::thread::scope(|scope| {
             let worker_flag = Arc::clone(&flag);
+            let (tx, rx) = std::sync::mpsc::sync_channel::<()>(1);
+            // The worker says it is done through the channel (not `is_finished`, which turns true
+            // only once the thread has exited: a wake-up before that would sleep another POLL).
             let worker = scope.spawn(move || {
                 let r = limits::with_stop_flag(worker_flag, f);
-                caller.unpark();
+                let _ = tx.send(());
                 r
             });
             let mut raised: Option<PyErr> = None;
-            while !worker.is_finished() {
-                std::thread::park_timeout(POLL);
-                if raised.is_none()
-                    && !worker.is_finished()
-                    && let Err(e) = Python::attach(|py| py.check_signals())
-                {
-                    flag.store(true, Ordering::Relaxed);
-                    raised = Some(e);
+            loop {
+                match rx.recv_timeout(POLL) {
+                    Ok(()) | Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+                    Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                        if raised.is_none()
+                            && let Err(e) = Python::attach(|py| py.check_signals())
+                        {
+                            flag.store(true, Ordering::Relaxed);
+                            raised = Some(e);
+                        }
+                    }
                 }
             }
             match worker.join() {

@@ -54,7 +54,7 @@ use crate::voting::Voting;
 use eirl_gridworld::{Action, Dynamics, GridMap, GridWorld, RewardSchedule};
 use eirl_rl::{
     AstarOptions, Epsilon, Evaluation, Horizon as EvalHorizon, QParams, Reward, ViParams, astar_policy_with,
-    astar_with, bfs_distance, evaluate_exact, evaluate_exact_with, q_learning, value_iteration,
+    astar_with, bfs_distance, evaluate_exact_with, q_learning, value_iteration,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -832,8 +832,9 @@ pub struct MapReport {
 }
 
 /// The wind-free greedy path of a deterministic policy: until a terminal cell, the step limit,
-/// or the first repeated cell (a deterministic cycle never ends).
-fn greedy_path(world: &GridWorld, policy: &[u8]) -> (Vec<usize>, usize) {
+/// or the first repeated cell (a deterministic cycle never ends: its steps are reported as
+/// `cycle_steps`, the step limit its evaluation uses).
+fn greedy_path(world: &GridWorld, policy: &[u8], cycle_steps: usize) -> (Vec<usize>, usize) {
     let map = world.map();
     let mut seen = vec![false; map.n_states()];
     let mut s = map.start();
@@ -845,7 +846,7 @@ fn greedy_path(world: &GridWorld, policy: &[u8]) -> (Vec<usize>, usize) {
         }
         s = map.neighbor(s, Action::ALL[usize::from(policy[s]) & 3]);
         if seen[s] {
-            return (path, world.max_steps());
+            return (path, cycle_steps);
         }
         seen[s] = true;
         path.push(s);
@@ -884,7 +885,8 @@ impl MapCtx {
     }
 
     fn report(&self, policy: &[u8], keep_path: bool) -> Result<MethodReport> {
-        let (path, steps) = greedy_path(&self.calm, policy);
+        let limit = (TRAP_LIMIT_FACTOR * self.shortest.max(1)).min(self.calm.max_steps());
+        let (path, steps) = greedy_path(&self.calm, policy, limit);
         self.report_path(policy, path, steps, keep_path)
     }
 
@@ -903,7 +905,7 @@ impl MapCtx {
         let span = self.v_star - self.v_uniform;
         let mut winds = BTreeMap::new();
         for (key, w) in &self.winds {
-            let ev = self.time("wind_evaluation", || wind_evaluation(w, policy))?;
+            let ev = self.time("wind_evaluation", || wind_evaluation(w, policy, self.shortest))?;
             winds.insert(
                 key.clone(),
                 WindReport {
@@ -934,18 +936,23 @@ impl MapCtx {
 
 /// The exact evaluation of the benchmark. Under wind the absorbing chain is solved without a
 /// step limit (the world's limit, `2·S` cells on large maps, only makes a wandering policy cost
-/// `O(limit · nnz)` to evaluate and binds on nothing that reaches the goal); a policy whose chain
-/// can stay on the ice forever (a deterministic cycle, or a trap) is evaluated with the world's
-/// step limit instead, so its risk stays finite and its truncation is counted.
-fn wind_evaluation(world: &GridWorld, policy: &[u8]) -> eirl_rl::Result<Evaluation> {
+/// `O(limit · nnz)` to evaluate and binds on nothing that reaches the goal). A policy whose chain
+/// can stay on the ice forever (a deterministic cycle at wind 0, or a trap the wind cannot push
+/// it out of) is evaluated with a step limit of [`TRAP_LIMIT_FACTOR`] × the shortest path
+/// (at most the world's), so its risk stays finite and its truncation is counted.
+fn wind_evaluation(world: &GridWorld, policy: &[u8], shortest: usize) -> eirl_rl::Result<Evaluation> {
     if world.dynamics().wind > 0.0 {
         let ev = evaluate_exact_with(world, policy, EvalHorizon::Infinite)?;
         if ev.truncation_rate == 0.0 && ev.mean_risk.is_finite() && ev.mean_steps.is_finite() {
             return Ok(ev);
         }
     }
-    evaluate_exact(world, policy)
+    let limit = (TRAP_LIMIT_FACTOR * shortest.max(1)).min(world.max_steps());
+    evaluate_exact_with(world, policy, EvalHorizon::Steps(limit))
 }
+
+/// The step limit, in shortest paths, of a policy that can stay on the ice forever.
+pub const TRAP_LIMIT_FACTOR: usize = 8;
 
 fn vi_policy(world: &GridWorld, r: &[f64], gamma: f64) -> Result<Vec<u8>> {
     let params = ViParams { gamma, max_iter: 1_000_000, ..Default::default() };
@@ -1204,8 +1211,8 @@ mod tests {
     #[test]
     fn greedy_path_stops_on_a_cycle() {
         let world = GridWorld::deterministic(GridMap::builtin("4x4").unwrap()).unwrap();
-        let (path, steps) = greedy_path(&world, &[0; 16]);
-        assert_eq!((path, steps), (vec![0], world.max_steps()));
+        let (path, steps) = greedy_path(&world, &[0; 16], 48);
+        assert_eq!((path, steps), (vec![0], 48));
     }
 
     #[test]
