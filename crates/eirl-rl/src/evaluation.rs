@@ -55,7 +55,8 @@ pub enum Horizon {
     Infinite,
 }
 
-/// The residual `‖e_start − (I − Qᵀ) n‖∞` at which the infinite-horizon solve stops.
+/// The infinite-horizon solve stops once `‖e_start − (I − Qᵀ) n‖∞ ≤ SOLVE_TOL · max(1, ‖n‖∞)`
+/// (`n` the expected visits; relative to them once they exceed 1, as rounding bounds it there).
 pub const SOLVE_TOL: f64 = 1e-13;
 
 /// How an episode ended.
@@ -182,8 +183,8 @@ pub fn evaluate_exact(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
 /// reachable from the start under `policy` are split into those from which a goal or hole can
 /// be reached and the rest (a trap, closed: mass that enters it stays on the ice forever); the
 /// expected visits `n` of the former solve `(I − Qᵀ) n = e_start` (`Q` the policy's chain among
-/// them), by BiCGSTAB preconditioned with a Gauss–Seidel sweep in BFS order from the start, to
-/// `‖e_start − (I − Qᵀ) n‖∞ ≤` [`SOLVE_TOL`]. Then `success_rate = Σ n_s P(s → goal)`,
+/// them), by BiCGSTAB preconditioned with a symmetric Gauss–Seidel sweep in BFS order from the
+/// start, to `‖e_start − (I − Qᵀ) n‖∞ ≤` [`SOLVE_TOL`]` · max(1, ‖n‖∞)`. Then `success_rate = Σ n_s P(s → goal)`,
 /// `hole_rate` likewise, `truncation_rate` = the probability of entering the trap (never
 /// absorbed), `mean_steps = Σ n_s` and `mean_risk = 2ℓ(start) + Σ n_s E[2ℓ(s')]`; both are
 /// `+∞` when `truncation_rate > 0` (the risk stays finite if every trapped cell has risk 0).
@@ -418,13 +419,16 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
         sys.diag.push(diag);
         sys.offsets.push(sys.cols.len());
     }
+    sys.finish();
+    sys.symmetric = true;
     drop((pred, pred_p, count));
     let nc = c as usize;
     let mut b = vec![0.0; nc];
     b[0] = 1.0;
     let mut visits = vec![0.0; nc];
-    let Some(_) = sys.solve(&b, &mut visits, SOLVE_TOL, 100_000) else {
-        return Err(Error::NotConverged { iterations: 100_000, residual: f64::NAN, tol: SOLVE_TOL });
+    let sol = sys.solve(&b, &mut visits, SOLVE_TOL, 20_000);
+    let Some(_) = sol else {
+        return Err(Error::NotConverged { iterations: 20_000, residual: f64::NAN, tol: SOLVE_TOL });
     };
     // The residual in the 1-norm bounds the error of each probability (their vectors ≤ 1).
     let mut r1 = 0.0;
@@ -459,7 +463,8 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
             mean_risk = f64::INFINITY;
         }
     }
-    Ok(done(success, hole, truncation, steps, mean_risk, r1))
+    // Rounding can leave a probability a hair below 0.
+    Ok(done(success.max(0.0), hole.max(0.0), truncation, steps, mean_risk, r1))
 }
 
 /// One episode's summary, without allocation: outcome, steps and the sum of risk levels.

@@ -16,6 +16,11 @@ pub(crate) struct System {
     pub(crate) offsets: Vec<usize>,
     pub(crate) cols: Vec<u32>,
     pub(crate) w: Vec<f64>,
+    /// Per row, the end of its entries left of the diagonal (set by [`System::finish`], which
+    /// puts them first).
+    lower: Vec<usize>,
+    /// Whether the preconditioner sweeps back as well (symmetric Gauss–Seidel).
+    pub(crate) symmetric: bool,
 }
 
 /// How a solve ended.
@@ -33,7 +38,26 @@ impl System {
         self.offsets.clear();
         self.cols.clear();
         self.w.clear();
+        self.lower.clear();
         self.offsets.push(0);
+    }
+
+    /// Puts each row's entries left of the diagonal first, so the preconditioner sweeps them
+    /// without a test per entry. Call once the rows are pushed.
+    pub(crate) fn finish(&mut self) {
+        self.lower.clear();
+        for i in 0..self.len() {
+            let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
+            let mut k = lo;
+            for e in lo..hi {
+                if (self.cols[e] as usize) < i {
+                    self.cols.swap(k, e);
+                    self.w.swap(k, e);
+                    k += 1;
+                }
+            }
+            self.lower.push(k);
+        }
     }
 
     pub(crate) fn len(&self) -> usize {
@@ -52,17 +76,26 @@ impl System {
         }
     }
 
-    /// `y = (D − L)⁻¹ b`: one forward Gauss–Seidel sweep from `y = 0`.
+    /// `y = M⁻¹ b` with the symmetric Gauss–Seidel preconditioner `M = (D − L) D⁻¹ (D − U)`:
+    /// a forward sweep from `y = 0`, then a backward one.
     fn precondition(&self, b: &[f64], y: &mut [f64]) {
         for i in 0..self.len() {
-            let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
+            let (lo, hi) = (self.offsets[i], self.lower[i]);
             let mut acc = b[i];
             for (&j, &w) in self.cols[lo..hi].iter().zip(&self.w[lo..hi]) {
-                if (j as usize) < i {
-                    acc += w * y[j as usize];
-                }
+                acc += w * y[j as usize];
             }
             y[i] = acc / self.diag[i];
+        }
+        if self.symmetric {
+            for i in (0..self.len()).rev() {
+                let (lo, hi) = (self.lower[i], self.offsets[i + 1]);
+                let mut acc = 0.0;
+                for (&j, &w) in self.cols[lo..hi].iter().zip(&self.w[lo..hi]) {
+                    acc += w * y[j as usize];
+                }
+                y[i] += acc / self.diag[i];
+            }
         }
     }
 
@@ -76,19 +109,23 @@ impl System {
         worst
     }
 
-    /// Solves `A x = b` from the initial guess in `x` until `‖b − A x‖∞ ≤ tol`, by
+    /// Solves `A x = b` from the initial guess in `x` until `‖b − A x‖∞ ≤ tol · max(1, ‖x‖∞)`
+    /// (relative to the solution's scale once it exceeds 1: the residual cannot fall much below
+    /// the rounding of `A x`), by
     /// right-preconditioned BiCGSTAB (restarted on a breakdown). `None` when `max_iter`
     /// iterations end above `tol` or the iteration breaks down for good (`x` then holds the
     /// best iterate seen, which the caller may discard).
     pub(crate) fn solve(&self, b: &[f64], x: &mut [f64], tol: f64, max_iter: usize) -> Option<Solve> {
         let n = self.len();
+        debug_assert_eq!(self.lower.len(), n, "call finish() first");
         let mut r = vec![0.0; n];
+        let norm = |a: &[f64]| a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let scaled = |x: &[f64]| tol * norm(x).max(1.0);
         let mut res = self.residual(b, x, &mut r);
-        if res <= tol {
+        if res <= scaled(x) {
             return Some(Solve { iterations: 0, residual: res });
         }
         let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-        let norm = |a: &[f64]| a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let (mut p, mut v, mut y, mut z, mut t) =
             (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         let mut r_hat = r.clone();
@@ -98,14 +135,16 @@ impl System {
         while it < max_iter {
             it += 1;
             let rho_new = dot(&r_hat, &r);
-            if !rho_new.is_finite() || rho_new.abs() < 1e-300 || omega == 0.0 {
-                // Breakdown: restart from the current iterate with a fresh shadow residual.
+            let near = rho_new.abs() < 1e-10 * dot(&r_hat, &r_hat).sqrt() * dot(&r, &r).sqrt();
+            if !rho_new.is_finite() || near || omega == 0.0 {
+                // Breakdown (or its onset, where the iteration stagnates): restart from the
+                // current iterate with a fresh shadow residual.
                 restarts += 1;
-                if restarts > 20 {
+                if restarts > 10_000 {
                     break;
                 }
                 res = self.residual(b, x, &mut r);
-                if res <= tol {
+                if res <= scaled(x) {
                     return Some(Solve { iterations: it, residual: res });
                 }
                 r_hat.copy_from_slice(&r);
@@ -131,9 +170,9 @@ impl System {
                 x[i] += alpha * y[i];
                 r[i] -= alpha * v[i];
             }
-            if norm(&r) <= tol {
+            if norm(&r) <= scaled(x) {
                 res = self.residual(b, x, &mut r);
-                if res <= tol {
+                if res <= scaled(x) {
                     return Some(Solve { iterations: it, residual: res });
                 }
             }
@@ -146,9 +185,9 @@ impl System {
                 r[i] -= omega * t[i];
             }
             rho = rho_new;
-            if norm(&r) <= tol {
+            if norm(&r) <= scaled(x) {
                 res = self.residual(b, x, &mut r);
-                if res <= tol {
+                if res <= scaled(x) {
                     return Some(Solve { iterations: it, residual: res });
                 }
             }

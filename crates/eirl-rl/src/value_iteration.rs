@@ -172,6 +172,7 @@ fn policy_system(
         sys.diag.push(1.0 - gamma * diag);
         sys.offsets.push(sys.cols.len());
     }
+    sys.finish();
 }
 
 /// The live (non-terminal) states in sweep order.
