@@ -220,82 +220,107 @@ pub fn evaluate_exact_with(world: &GridWorld, policy: &[u8], horizon: Horizon) -
     let risk = world.map().risk_values();
     let start = world.map().start();
     let (chain, index) = LiveChain::new(world, policy, &risk);
-    let l = chain.to_goal.len();
-    let dense_from = (l / 16).max(64);
-    let mut cur = vec![0.0f64; l];
-    let mut nxt = vec![0.0f64; l];
-    let mut in_next = vec![false; l];
-    let mut support: Vec<u32> = vec![index[start]];
-    let mut next_support: Vec<u32> = Vec::new();
-    let mut dense = false;
-    cur[index[start] as usize] = 1.0;
-    let (mut success, mut hole, mut steps, mut mean_risk) = (0.0, 0.0, 0.0, risk[start]);
-    let mut alive = 1.0;
-    let mut t = 0;
-    let step = |i: usize, m: f64, nxt: &mut [f64], acc: &mut [f64; 3]| {
-        acc[0] += m * chain.to_goal[i];
-        acc[1] += m * chain.to_hole[i];
-        acc[2] += m * chain.risk_in[i];
-        let (lo, hi) = (chain.offsets[i], chain.offsets[i + 1]);
-        for (&j, &p) in chain.next[lo..hi].iter().zip(&chain.prob[lo..hi]) {
-            nxt[j as usize] += m * p;
-        }
-    };
-    while t < max_steps && alive >= MASS_CUTOFF {
-        steps += alive;
-        let mut acc = [0.0; 3];
-        if dense {
-            for (i, &m) in cur.iter().enumerate() {
-                if m != 0.0 {
-                    step(i, m, &mut nxt, &mut acc);
-                }
-            }
-            cur.fill(0.0);
-            std::mem::swap(&mut cur, &mut nxt);
-            alive = cur.iter().sum();
-        } else {
-            for &i in &support {
-                let i = i as usize;
-                let m = cur[i];
-                cur[i] = 0.0;
-                let (lo, hi) = (chain.offsets[i], chain.offsets[i + 1]);
-                for &j in &chain.next[lo..hi] {
-                    if !in_next[j as usize] {
-                        in_next[j as usize] = true;
-                        next_support.push(j);
-                    }
-                }
-                step(i, m, &mut nxt, &mut acc);
-            }
-            support.clear();
-            std::mem::swap(&mut support, &mut next_support);
-            std::mem::swap(&mut cur, &mut nxt);
-            alive = 0.0;
-            for &i in &support {
-                in_next[i as usize] = false;
-                alive += cur[i as usize];
-            }
-            dense = support.len() >= dense_from;
-        }
-        success += acc[0];
-        hole += acc[1];
-        mean_risk += acc[2];
-        t += 1;
-    }
-    let finished = t >= max_steps;
+    let p = chain.propagate(index[start], risk[start], max_steps, usize::MAX);
+    let finished = p.t >= max_steps;
     Ok(Evaluation {
-        success_rate: success,
-        hole_rate: hole,
-        truncation_rate: if finished { alive } else { 0.0 },
-        mean_steps: steps,
-        mean_risk,
+        success_rate: p.success,
+        hole_rate: p.hole,
+        truncation_rate: if finished { p.alive } else { 0.0 },
+        mean_steps: p.steps,
+        mean_risk: p.mean_risk,
         rollouts: None,
         success_se: None,
         hole_se: None,
         steps_se: None,
         risk_se: None,
-        unresolved: if finished { 0.0 } else { alive },
+        unresolved: if finished { 0.0 } else { p.alive },
     })
+}
+
+/// Where a propagation stopped: the outcome so far and the distribution left on the ice.
+struct Propagated {
+    success: f64,
+    hole: f64,
+    steps: f64,
+    mean_risk: f64,
+    alive: f64,
+    t: usize,
+    /// `d_t` over the live states.
+    cur: Vec<f64>,
+}
+
+impl LiveChain {
+    /// Pushes the distribution from `start` for up to `max_steps` steps, until the mass on the
+    /// ice drops below [`MASS_CUTOFF`] or about `budget` entries have been visited.
+    fn propagate(&self, start: u32, start_risk: f64, max_steps: usize, budget: usize) -> Propagated {
+        let chain = self;
+        let l = chain.to_goal.len();
+        let dense_from = (l / 16).max(64);
+        let mut cur = vec![0.0f64; l];
+        let mut nxt = vec![0.0f64; l];
+        let mut in_next = vec![false; l];
+        let mut support: Vec<u32> = vec![start];
+        let mut next_support: Vec<u32> = Vec::new();
+        let mut dense = false;
+        cur[start as usize] = 1.0;
+        let (mut success, mut hole, mut steps, mut mean_risk) = (0.0, 0.0, 0.0, start_risk);
+        let mut alive = 1.0;
+        let mut t = 0;
+        let mut work = 0usize;
+        let step = |i: usize, m: f64, nxt: &mut [f64], acc: &mut [f64; 3]| {
+            acc[0] += m * chain.to_goal[i];
+            acc[1] += m * chain.to_hole[i];
+            acc[2] += m * chain.risk_in[i];
+            let (lo, hi) = (chain.offsets[i], chain.offsets[i + 1]);
+            for (&j, &p) in chain.next[lo..hi].iter().zip(&chain.prob[lo..hi]) {
+                nxt[j as usize] += m * p;
+            }
+        };
+        while t < max_steps && alive >= MASS_CUTOFF && work <= budget {
+            steps += alive;
+            let mut acc = [0.0; 3];
+            if dense {
+                work += l + chain.next.len();
+                for (i, &m) in cur.iter().enumerate() {
+                    if m != 0.0 {
+                        step(i, m, &mut nxt, &mut acc);
+                    }
+                }
+                cur.fill(0.0);
+                std::mem::swap(&mut cur, &mut nxt);
+                alive = cur.iter().sum();
+            } else {
+                for &i in &support {
+                    let i = i as usize;
+                    let m = cur[i];
+                    cur[i] = 0.0;
+                    let (lo, hi) = (chain.offsets[i], chain.offsets[i + 1]);
+                    work += 1 + hi - lo;
+                    for &j in &chain.next[lo..hi] {
+                        if !in_next[j as usize] {
+                            in_next[j as usize] = true;
+                            next_support.push(j);
+                        }
+                    }
+                    step(i, m, &mut nxt, &mut acc);
+                }
+                support.clear();
+                std::mem::swap(&mut support, &mut next_support);
+                std::mem::swap(&mut cur, &mut nxt);
+                alive = 0.0;
+                for &i in &support {
+                    in_next[i as usize] = false;
+                    alive += cur[i as usize];
+                }
+                dense = support.len() >= dense_from;
+            }
+            success += acc[0];
+            hole += acc[1];
+            mean_risk += acc[2];
+            t += 1;
+        }
+        Propagated { success, hole, steps, mean_risk, alive, t, cur }
+    }
 }
 
 /// [`Horizon::Infinite`]: the absorbing chain solved (see [`evaluate_exact_with`]).
@@ -327,13 +352,23 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
             0.0,
         ));
     }
-    // The live states reachable from the start, in BFS order (the solve's row order).
+    // First the propagation, with a budget of two passes over the chain: a policy whose
+    // episodes end soon is done then (its mass below MASS_CUTOFF, reported as `unresolved`);
+    // otherwise the chain is solved for what is left on the ice, `d_t`.
+    let prop = chain.propagate(index[start], risk[start], usize::MAX, 2 * (l + chain.next.len()));
+    if prop.alive < MASS_CUTOFF {
+        return Ok(done(prop.success, prop.hole, 0.0, prop.steps, prop.mean_risk, prop.alive));
+    }
+    // The live states reachable from the support of `d_t`, in BFS order (the solve's order).
     const NONE: u32 = u32::MAX;
     let mut pos = vec![NONE; l];
     let mut order: Vec<u32> = Vec::new();
-    let s0 = index[start];
-    pos[s0 as usize] = 0;
-    order.push(s0);
+    for (i, &m) in prop.cur.iter().enumerate() {
+        if m > 0.0 {
+            pos[i] = order.len() as u32;
+            order.push(i as u32);
+        }
+    }
     let mut head = 0;
     while head < order.len() {
         let i = order[head] as usize;
@@ -389,12 +424,10 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
             }
         }
     }
-    let trapped_risk = order.iter().zip(&can_end).any(|(&i, &c)| !c && chain.risk_in[i as usize] > 0.0)
-        || (!can_end[0] && risk[start] > 0.0);
-    if !can_end[0] {
-        let r = if trapped_risk { f64::INFINITY } else { risk[start] };
-        return Ok(done(0.0, 0.0, 1.0, f64::INFINITY, r, 0.0));
-    }
+    let trapped_risk = order
+        .iter()
+        .zip(&can_end)
+        .any(|(&i, &c)| !c && (chain.risk_in[i as usize] > 0.0 || (i == index[start] && risk[start] > 0.0)));
     // The system on the states that can end, in BFS order: row k holds the flows into k.
     let mut cpos = vec![NONE; m];
     let mut c = 0u32;
@@ -423,8 +456,17 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
     sys.symmetric = true;
     drop((pred, pred_p, count));
     let nc = c as usize;
+    // `b = d_t` on the states that can end; the mass already in the trap never leaves.
     let mut b = vec![0.0; nc];
-    b[0] = 1.0;
+    let mut truncation = 0.0;
+    for (k, &i) in order.iter().enumerate() {
+        let m = prop.cur[i as usize];
+        if can_end[k] {
+            b[cpos[k] as usize] = m;
+        } else {
+            truncation += m;
+        }
+    }
     let mut visits = vec![0.0; nc];
     let sol = sys.solve(&b, &mut visits, SOLVE_TOL, 20_000);
     let Some(_) = sol else {
@@ -439,7 +481,8 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
             r1 += (b[k] - a).abs();
         }
     }
-    let (mut success, mut hole, mut truncation, mut steps, mut mean_risk) = (0.0, 0.0, 0.0, 0.0, risk[start]);
+    let (mut success, mut hole, mut steps, mut mean_risk) =
+        (prop.success, prop.hole, prop.steps, prop.mean_risk);
     for (k, &i) in order.iter().enumerate() {
         if !can_end[k] {
             continue;
