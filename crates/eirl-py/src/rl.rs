@@ -7,8 +7,8 @@ use crate::errors::err;
 use crate::gridworld::{PyGridMap, PyGridWorld, gridworld_err};
 use eirl_gridworld::Action;
 use eirl_rl::{
-    AstarOptions, Epsilon, Error, Evaluation, Horizon, Outcome, QLearning, QParams, Reward, SweepOrder, ValueIteration,
-    ViOptions, ViParams, ViSolver,
+    AstarOptions, Epsilon, Error, Evaluation, Horizon, Outcome, QLearning, QParams, Reward, SweepOrder,
+    ValueIteration, ViOptions, ViParams, ViSolver,
 };
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
@@ -182,7 +182,10 @@ fn vi_options_from<'a>(
         "policy_iteration" => ViSolver::PolicyIteration,
         "sweeps" => ViSolver::Sweeps,
         _ => {
-            return Err(invalid(py, format!("invalid solver {solver:?}: use \"policy_iteration\" or \"sweeps\"")));
+            return Err(invalid(
+                py,
+                format!("invalid solver {solver:?}: use \"policy_iteration\" or \"sweeps\""),
+            ));
         }
     };
     let order = match order {
@@ -460,7 +463,10 @@ fn evaluate(
         None => Horizon::Infinite,
         Some(HorizonArg::Name(name)) if name == "limit" => Horizon::Limit,
         Some(HorizonArg::Name(name)) => {
-            return Err(invalid(py, format!("invalid horizon {name:?}: use \"limit\", a step limit or None")));
+            return Err(invalid(
+                py,
+                format!("invalid horizon {name:?}: use \"limit\", a step limit or None"),
+            ));
         }
         Some(HorizonArg::Steps(n)) => match usize::try_from(n) {
             Ok(n) if n >= 1 => Horizon::Steps(n),
@@ -468,7 +474,10 @@ fn evaluate(
         },
     };
     if rollouts.is_some() && horizon != Horizon::Limit {
-        return Err(invalid(py, "a Monte-Carlo evaluation runs to the world's step limit: leave horizon=\"limit\""));
+        return Err(invalid(
+            py,
+            "a Monte-Carlo evaluation runs to the world's step limit: leave horizon=\"limit\"",
+        ));
     }
     let inner = py
         .detach(|| match rollouts {
