@@ -1,7 +1,9 @@
 //! eirl-rl benches: A* against the `pathfinding` crate's `astar` on the same maps with the same
 //! heuristic (8×8 and a 1024×1024 random map), 60,000 Q-learning episodes on the deterministic
-//! 8×8 map, value iteration and exact evaluation on 64×64 → 256×256 slippery windy maps, and
-//! Monte-Carlo evaluation throughput.
+//! 8×8 map, value iteration at γ = 0.99 beside the state-order sweeps it replaced (issue 10;
+//! `EIRL_BENCH_VI_SIZES=64,256,1024` for other sizes) with the cost in sparse sweeps, value
+//! iteration and exact evaluation on 64×64 → 256×256 slippery windy maps, and Monte-Carlo
+//! evaluation throughput.
 //!
 //! Run: `cargo bench -p eirl-benches --bench rl -- --noplot`. The A* group also prints the
 //! speed-up over `pathfinding` measured by a short side-by-side timing loop.
@@ -10,8 +12,9 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use eirl_benches::quick_group;
 use eirl_gridworld::{Action, Dynamics, GridMap, GridWorld, RewardSchedule, Tile, WorldParams};
 use eirl_rl::{
-    Astar, AstarOptions, Epsilon, QParams, Reward, ViParams, astar_policy, evaluate_exact,
-    evaluate_monte_carlo, q_learning, value_iteration,
+    Astar, AstarOptions, Epsilon, Horizon, QParams, Reward, SweepOrder, ViOptions, ViParams, ViSolver,
+    astar_policy, evaluate_exact, evaluate_exact_with, evaluate_monte_carlo, q_learning, value_iteration,
+    value_iteration_with,
 };
 use std::hint::black_box;
 use std::time::Instant;
@@ -118,6 +121,102 @@ fn windy_slippery(size: usize) -> GridWorld {
     GridWorld::new(map, params).expect("valid")
 }
 
+/// Issue 10's setting: `GridMap::random(size, 0.8, 7)`, wind 0.1, deterministic or slippery
+/// (success 1/3) moves.
+fn issue10_world(size: usize, slippery: bool) -> GridWorld {
+    let map = GridMap::random(size, 0.8, 7).expect("solvable");
+    let dynamics = if slippery { Dynamics::slippery(1.0 / 3.0, 0.1) } else { Dynamics::windy(0.1) };
+    GridWorld::new(map, WorldParams { dynamics, ..Default::default() }).expect("valid")
+}
+
+/// One sparse sweep: a CSR product `y = P v` over every `(s, a)` row of the model.
+fn sparse_sweep(w: &GridWorld, v: &[f64], y: &mut [f64]) {
+    let m = w.model();
+    for (sa, out) in y.iter_mut().enumerate() {
+        let (next, prob) = m.row(sa / 4, sa % 4);
+        *out = next.iter().zip(prob).map(|(&t, &p)| p * v[t as usize]).sum();
+    }
+}
+
+/// Value iteration at γ = 0.99, tol 1e-8 (issue 10): the default solver (policy iteration with
+/// alternating sweeps) beside the state-order sweeps it replaces, in the same run, and the cost
+/// of each in sparse sweeps of the model. Sizes from `EIRL_BENCH_VI_SIZES` (default
+/// `64,128,256`; the README's table adds 512 and 1024).
+fn bench_value_iteration_issue10(c: &mut Criterion) {
+    let sizes: Vec<usize> = std::env::var("EIRL_BENCH_VI_SIZES")
+        .ok()
+        .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
+        .unwrap_or_else(|| vec![64, 128, 256]);
+    let params = ViParams { gamma: 0.99, tol: 1e-8, max_iter: 1_000_000 };
+    let old = ViOptions { order: SweepOrder::State, solver: ViSolver::Sweeps, init: None };
+    for slippery in [false, true] {
+        let name = if slippery { "slippery_wind0.1" } else { "deterministic_wind0.1" };
+        let mut g = quick_group(c, &format!("value_iteration_gamma0.99_{name}"));
+        for &n in &sizes {
+            let w = issue10_world(n, slippery);
+            let (v, mut y) = (vec![1.0; w.n_states()], vec![0.0; 4 * w.n_states()]);
+            let t_sweep = time_it(5, || {
+                sparse_sweep(&w, &v, &mut y);
+                y.len()
+            });
+            let t_new = time_it(2, || {
+                value_iteration(&w, Reward::Schedule, &params).map(|r| r.iterations).expect("converges")
+            });
+            let new = value_iteration(&w, Reward::Schedule, &params).expect("converges");
+            let t_old = time_it(1, || {
+                value_iteration_with(&w, Reward::Schedule, &params, &old)
+                    .map(|r| r.iterations)
+                    .expect("converges")
+            });
+            let reference = value_iteration_with(&w, Reward::Schedule, &params, &old).expect("converges");
+            let diff =
+                new.values.iter().zip(&reference.values).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            println!(
+                "value_iteration {name} {n}x{n}: new {:.1} ms ({} sweeps + {} linear iterations in {} solves, \
+                 = {:.0} sparse sweeps of {:.2} ms), state-order sweeps {:.1} ms ({} sweeps, = {:.0} sparse \
+                 sweeps), speed-up {:.1}x, max |ΔV| {diff:.1e}",
+                t_new * 1e3,
+                new.iterations,
+                new.linear_iterations,
+                new.policy_solves,
+                t_new / t_sweep,
+                t_sweep * 1e3,
+                t_old * 1e3,
+                reference.iterations,
+                t_old / t_sweep,
+                t_old / t_new
+            );
+            if n <= 256 {
+                g.throughput(Throughput::Elements(w.model().nnz() as u64));
+                g.bench_with_input(BenchmarkId::new("eirl", n), &w, |bch, w| {
+                    bch.iter(|| value_iteration(w, Reward::Schedule, &params).map(|v| v.iterations))
+                });
+                g.bench_with_input(BenchmarkId::new("state_order_sweeps", n), &w, |bch, w| {
+                    bch.iter(|| {
+                        value_iteration_with(w, Reward::Schedule, &params, &old).map(|v| v.iterations)
+                    })
+                });
+            }
+            // Exact evaluation of the optimal policy: the step limit and the infinite horizon.
+            let t_lim = time_it(1, || evaluate_exact(&w, &new.policy).map(|_| 0).expect("valid"));
+            let t_inf = time_it(1, || {
+                evaluate_exact_with(&w, &new.policy, Horizon::Infinite).map(|_| 0).expect("valid")
+            });
+            let ev = evaluate_exact_with(&w, &new.policy, Horizon::Infinite).expect("valid");
+            println!(
+                "evaluate_exact {name} {n}x{n} (optimal policy): step limit {:.1} ms, infinite horizon {:.1} ms \
+                 (success {:.4}, steps {:.1}, unresolved {:.1e})",
+                t_lim * 1e3,
+                t_inf * 1e3,
+                ev.success_rate,
+                ev.mean_steps,
+                ev.unresolved
+            );
+        }
+        g.finish();
+    }
+}
+
 fn bench_planning_growth(c: &mut Criterion) {
     let worlds: Vec<(usize, GridWorld)> =
         [64, 128, 256].into_iter().map(|n| (n, windy_slippery(n))).collect();
@@ -133,9 +232,11 @@ fn bench_planning_growth(c: &mut Criterion) {
     g.finish();
     let mut g = quick_group(c, "evaluate_exact_slippery0.8_wind0.1");
     for (n, w) in &worlds {
-        // The closed-loop A* policy (baseline 2). The γ = 0.9 optimal policy on 128² and 256²
-        // prefers wandering to a goal hundreds of steps away, which makes the exact evaluation
-        // run the whole 2·S step limit over the whole map (tens of seconds): not a bench.
+        // The closed-loop A* policy (baseline 2), with the step limit and without. The γ = 0.9
+        // optimal policy on 128² and 256² prefers wandering to a goal hundreds of steps away,
+        // which makes the step-limited evaluation run the whole 2·S limit (tens of seconds);
+        // the infinite horizon solves its chain instead (the `value_iteration_gamma0.99` groups
+        // time it).
         let policy = astar_policy(w.map());
         let ev = evaluate_exact(w, &policy).expect("valid policy");
         println!(
@@ -146,8 +247,11 @@ fn bench_planning_growth(c: &mut Criterion) {
             ev.mean_steps,
             ev.unresolved
         );
-        g.bench_with_input(BenchmarkId::from_parameter(n), &(w, policy), |bch, (w, p)| {
+        g.bench_with_input(BenchmarkId::from_parameter(n), &(w, policy.clone()), |bch, (w, p)| {
             bch.iter(|| evaluate_exact(w, p).map(|e| e.success_rate))
+        });
+        g.bench_with_input(BenchmarkId::new("infinite", n), &(w, policy), |bch, (w, p)| {
+            bch.iter(|| evaluate_exact_with(w, p, Horizon::Infinite).map(|e| e.success_rate))
         });
     }
     g.finish();
@@ -174,5 +278,12 @@ fn bench_monte_carlo(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_astar, bench_q_learning, bench_planning_growth, bench_monte_carlo);
+criterion_group!(
+    benches,
+    bench_astar,
+    bench_q_learning,
+    bench_value_iteration_issue10,
+    bench_planning_growth,
+    bench_monte_carlo
+);
 criterion_main!(benches);

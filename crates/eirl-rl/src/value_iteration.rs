@@ -140,14 +140,13 @@ pub fn value_iteration(world: &GridWorld, reward: Reward<'_>, params: &ViParams)
     value_iteration_with(world, reward, params, &ViOptions::default())
 }
 
-/// Builds `A = I − γ P_π` over the live states in sweep order (`pos[s]` the position of `s`),
-/// with `b = r̄_π` (terminal next states pay their entry reward and hold value 0).
+/// Builds `A = I − γ P_π` over the live states in the order `live` (`pos[s]` the position of
+/// `s`), with `b = r̄_π` (terminal next states pay their entry reward and hold value 0).
 fn policy_system(
     world: &GridWorld,
     r: &[f64],
     policy: &[u8],
-    live: &[u32],
-    pos: &[u32],
+    (live, pos): (&[u32], &[u32]),
     gamma: f64,
     sys: &mut System,
     b: &mut Vec<f64>,
@@ -234,16 +233,16 @@ pub fn value_iteration_with(
     let (model, map) = (world.model(), world.map());
     let n = world.n_states();
     let gamma = params.gamma;
-    if gamma >= 1.0 {
-        if let Some(s) = (0..n).find(|&s| !map.is_terminal(s) && r[s] > 0.0) {
-            return Err(Error::InvalidParameter {
-                name: "gamma",
-                value: format!("{gamma} (state {s} pays {} on entry)", r[s]),
-                why: "gamma = 1 is only allowed when no state on the ice pays a positive entry reward: \
-                      otherwise a policy can collect it forever and value iteration need not terminate; \
-                      use gamma < 1",
-            });
-        }
+    if gamma >= 1.0
+        && let Some(s) = (0..n).find(|&s| !map.is_terminal(s) && r[s] > 0.0)
+    {
+        return Err(Error::InvalidParameter {
+            name: "gamma",
+            value: format!("{gamma} (state {s} pays {} on entry)", r[s]),
+            why: "gamma = 1 is only allowed when no state on the ice pays a positive entry reward: \
+                  otherwise a policy can collect it forever and value iteration need not terminate; \
+                  use gamma < 1",
+        });
     }
     let mut v = vec![0.0; n];
     if let Some(init) = options.init {
@@ -302,7 +301,7 @@ pub fn value_iteration_with(
         if policy_iteration && changed && failures < 3 {
             // Policy iteration: solve for the greedy policy's values (the same fixed point is
             // then reached in a few Bellman sweeps); a failed solve is discarded.
-            policy_system(world, &r, &greedy, &flow, &pos, gamma, &mut sys, &mut b);
+            policy_system(world, &r, &greedy, (&flow, &pos), gamma, &mut sys, &mut b);
             x.clear();
             x.extend(flow.iter().map(|&s| v[s as usize]));
             policy_solves += 1;
