@@ -14,7 +14,9 @@ On the random maps ``GridMap.random(N, 0.8, 7)`` with wind 0.1, gamma = 0.99, to
 
 Prints a table and writes the figures as JSON (``--json``, read by ``plot_speed.py``).
 Usage: ``python benches/python/bench_planning.py [--sizes 64,128,256] [--json out.json]
-[--no-old]``. Timings are the best of ``--repeats`` runs.
+[--no-old] [--no-scipy]``. Timings are the best of ``--repeats`` runs (one run above 256²); the
+step-limited evaluation (limit 2·S, which a wandering policy runs to the end) is timed up to
+``--limit-eval-max`` (256).
 """
 
 from __future__ import annotations
@@ -91,6 +93,9 @@ def main() -> None:
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--no-old", action="store_true", help="skip the solver before issue 10")
     ap.add_argument("--no-scipy", action="store_true", help="skip the scipy.sparse peer")
+    ap.add_argument(
+        "--limit-eval-max", type=int, default=256, help="time the step-limited evaluation up to this side only"
+    )
     args = ap.parse_args()
     use_scipy = sp is not None and not args.no_scipy
     if sp is None:
@@ -117,10 +122,13 @@ def main() -> None:
             else:
                 row["csr_sweep_s"] = sparse_sweep_time(world)
             row["vi_in_sweeps"] = t_new / row["csr_sweep_s"]
-            t_lim, ev = best_of(reps, lambda: eirl.evaluate(world, res.policy))
             t_inf, ev_inf = best_of(reps, lambda: eirl.evaluate(world, res.policy, horizon=None))
-            row.update(eval_limit_s=t_lim, eval_inf_s=t_inf, success=ev_inf.success_rate, steps=ev_inf.mean_steps)
-            row["eval_diff"] = abs(ev.success_rate - ev_inf.success_rate) if ev.unresolved < 1e-12 else None
+            row.update(eval_inf_s=t_inf, success=ev_inf.success_rate, steps=ev_inf.mean_steps)
+            t_lim = float("nan")
+            if n <= args.limit_eval_max:
+                t_lim, ev = best_of(reps, lambda: eirl.evaluate(world, res.policy))
+                row["eval_limit_s"] = t_lim
+                row["eval_diff"] = abs(ev.success_rate - ev_inf.success_rate) if ev.unresolved < 1e-12 else None
             rows.append(row)
             parts = [
                 f"{n:>5}² {row['dynamics']:<18}",
