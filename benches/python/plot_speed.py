@@ -1,7 +1,7 @@
 """The log-log figure of the README's Speed section: cost against map size, from the JSON that
 ``bench_planning.py --json`` writes.
 
-Usage: ``python benches/python/plot_speed.py planning.json [--out planning_speed.png]``
+Usage: ``python benches/python/plot_speed.py a.json [b.json …] [--out planning_speed.png]``
 (matplotlib, from the ``train`` extra). The figure is generated, not committed.
 """
 
@@ -26,11 +26,13 @@ SERIES = [
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("json")
+    ap.add_argument("json", nargs="+", help="outputs of bench_planning.py --json, merged")
     ap.add_argument("--out", default="planning_speed.png")
     args = ap.parse_args()
-    with open(args.json) as f:
-        rows = json.load(f)
+    rows = []
+    for path in args.json:
+        with open(path) as f:
+            rows.extend(json.load(f))
     kinds = sorted({r["dynamics"] for r in rows})
     fig, axes = plt.subplots(1, len(kinds), figsize=(5.5 * len(kinds), 4.2), squeeze=False)
     for ax, kind in zip(axes[0], kinds):
