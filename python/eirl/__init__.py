@@ -22,6 +22,7 @@ from ._eirl import (
     PlanningError,
     QLearningResult,
     SolverError,
+    TooLargeError,
     ValueIterationResult,
     WindowError,
     __version__,
@@ -64,6 +65,7 @@ __all__ = [
     "PlanningError",
     "QLearningResult",
     "SolverError",
+    "TooLargeError",
     "ValueIterationResult",
     "WindowError",
     "__version__",
@@ -85,4 +87,10 @@ __all__ = [
     "value_iteration",
     "simulate_operators",
     "wnfg",
+    "transfer",
+    "TransferResult",
 ]
+
+# The transfer benchmark (Python front end on ``eirl_irl::transfer``); imported last because it
+# uses the names above.
+from .benchmark import TransferResult, transfer  # noqa: E402

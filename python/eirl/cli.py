@@ -18,11 +18,9 @@ Registrar = Callable[["argparse._SubParsersAction[argparse.ArgumentParser]"], No
 
 
 def _registrars() -> list[Registrar]:
-    from . import demo, record
+    from . import benchmark, demo, record, stages
 
-    from . import stages
-
-    found: list[Registrar] = [demo.add_parser, record.add_parser, stages.add_parser]
+    found: list[Registrar] = [demo.add_parser, record.add_parser, stages.add_parser, benchmark.add_parser]
     # The decoder trainer needs the `train` extra (torch), imported only when it runs.
     if importlib.util.find_spec("torch") is not None:
         from .train import cli as train_cli
@@ -63,7 +61,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except EirlError as e:
         print(f"eirl {args.command}: error: {e}", file=sys.stderr)
         return 2
-    except (OSError, ValueError) as e:
+    except (OSError, ValueError, ImportError, MemoryError, OverflowError) as e:
         print(f"eirl {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

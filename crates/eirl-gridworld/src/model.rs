@@ -2,6 +2,7 @@
 
 use crate::dynamics::Dynamics;
 use crate::error::{Error, Result};
+use crate::limits;
 use crate::map::{Action, GridMap};
 
 /// The sparse exact transition model `T[s, a, s']`, the single source of truth of the dynamics.
@@ -66,10 +67,12 @@ impl TransitionModel {
     /// # Errors
     /// [`Error::InvalidParameter`] when the dynamics' probabilities are out of range;
     /// [`Error::ModelTooLarge`] before anything is allocated when the model's entries could not
-    /// be indexed by `u32` (over 4·2³² entries: a map of about 10⁸ cells with slip and wind).
+    /// be indexed by `u32` (over 4·2³² entries: a map of about 10⁸ cells with slip and wind);
+    /// [`Error::OutOfMemory`] when the model does not fit in memory.
     pub fn new(map: &GridMap, dynamics: &Dynamics) -> Result<Self> {
         dynamics.check()?;
         let n = map.n_states();
+        limits::check_size("a map", n as u128, limits::MAX_CELLS)?;
         let bound = (n as u128) * 4 * row_bound(dynamics) as u128;
         if bound > u128::from(u32::MAX) {
             return Err(Error::ModelTooLarge {
@@ -78,11 +81,11 @@ impl TransitionModel {
                 bytes: bound * 12 + (n as u128) * 16,
             });
         }
-        let mut offsets = Vec::with_capacity(n * 4 + 1);
+        let mut offsets = limits::try_vec("the transition model", n * 4 + 1)?;
         // The bound, trimmed at the end: a large allocation shrinks in place, while growing by
         // doubling would hold two copies at its peak.
-        let mut next = Vec::with_capacity(bound as usize);
-        let mut prob = Vec::with_capacity(bound as usize);
+        let mut next = limits::try_vec("the transition model", bound as usize)?;
+        let mut prob = limits::try_vec("the transition model", bound as usize)?;
         offsets.push(0u32);
         let mut row: Vec<(u32, f64)> = Vec::with_capacity(16);
         let fail = (1.0 - dynamics.success_rate) / 2.0;

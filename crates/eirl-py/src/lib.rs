@@ -9,9 +9,11 @@ use pyo3::prelude::*;
 mod errors;
 mod graph;
 mod gridworld;
+mod interrupt;
 mod irl;
 mod pipeline;
 mod rl;
+mod transfer;
 
 /// The `eirl._eirl` extension module.
 #[pymodule]
@@ -23,5 +25,6 @@ fn _eirl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     irl::register(m)?;
     graph::register(m)?;
     pipeline::register(m)?;
+    transfer::register(m)?;
     Ok(())
 }
