@@ -142,6 +142,7 @@ pub fn value_iteration(world: &GridWorld, reward: Reward<'_>, params: &ViParams)
 
 /// Builds `A = I − γ P_π` over the live states in sweep order (`pos[s]` the position of `s`),
 /// with `b = r̄_π` (terminal next states pay their entry reward and hold value 0).
+#[expect(clippy::too_many_arguments, reason = "the system's inputs and its two reused output buffers")]
 fn policy_system(
     world: &GridWorld,
     r: &[f64],
@@ -233,16 +234,16 @@ pub fn value_iteration_with(
     let (model, map) = (world.model(), world.map());
     let n = world.n_states();
     let gamma = params.gamma;
-    if gamma >= 1.0 {
-        if let Some(s) = (0..n).find(|&s| !map.is_terminal(s) && r[s] > 0.0) {
-            return Err(Error::InvalidParameter {
-                name: "gamma",
-                value: format!("{gamma} (state {s} pays {} on entry)", r[s]),
-                why: "gamma = 1 is only allowed when no state on the ice pays a positive entry reward: \
-                      otherwise a policy can collect it forever and value iteration need not terminate; \
-                      use gamma < 1",
-            });
-        }
+    if gamma >= 1.0
+        && let Some(s) = (0..n).find(|&s| !map.is_terminal(s) && r[s] > 0.0)
+    {
+        return Err(Error::InvalidParameter {
+            name: "gamma",
+            value: format!("{gamma} (state {s} pays {} on entry)", r[s]),
+            why: "gamma = 1 is only allowed when no state on the ice pays a positive entry reward: \
+                  otherwise a policy can collect it forever and value iteration need not terminate; \
+                  use gamma < 1",
+        });
     }
     let mut v = vec![0.0; n];
     if let Some(init) = options.init {

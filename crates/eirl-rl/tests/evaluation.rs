@@ -216,7 +216,7 @@ fn dense_infinite(w: &GridWorld, policy: &[u8]) -> [f64; 4] {
             }
         }
     }
-    let x = a.lu().solve(&b).unwrap();
+    let x = a.lu().solve(&b).expect("a regular system");
     let i0 = idx[map.start()];
     let _ = DVector::<f64>::zeros(1);
     [x[(i0, 0)], x[(i0, 1)], x[(i0, 2)], x[(i0, 3)] + risk[map.start()]]
