@@ -347,6 +347,17 @@ def _figures(folder: Path, res: TransferResult) -> dict[str, str]:
     except ImportError as e:
         return {"_why": f"matplotlib is not installed ({e}); pip install matplotlib for figures"}
     out: dict[str, str] = {}
+
+    def finish(fig: Any, ax: Any, xlabel: str, ylabel: str, name: str, caption: str, legend: bool = True) -> None:
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        if legend:
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        _save(fig, folder / name)
+        plt.close(fig)
+        out[name] = caption
+
     sizes = res.summary["sizes"]
     xs = [s["size"] for s in sizes]
     show = ["eirl", "eirl_q", "astar_orders", "shaped_q_seeds", "shaped_vi", "oracle", "risk_neutral"]
@@ -362,13 +373,8 @@ def _figures(folder: Path, res: TransferResult) -> dict[str, str]:
             ax.errorbar(xs, ys, yerr=[np.subtract(ys, lo), np.subtract(hi, ys)], marker="o", capsize=3, label=LABELS[name])
     ax.set_xscale("log", base=2)
     ax.set_xticks(xs, [str(x) for x in xs])
-    ax.set_xlabel("map side (held-out maps)")
-    ax.set_ylabel("risk per cell (goal-reaching maps; 95 % CI)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    _save(fig, folder / "risk_vs_size.png")
-    plt.close(fig)
-    out["risk_vs_size.png"] = "Risk per cell of the greedy wind-free path against map side, mean over held-out maps with 95 % intervals."
+    finish(fig, ax, "map side (held-out maps)", "risk per cell (goal-reaching maps; 95 % CI)", "risk_vs_size.png",
+           "Risk per cell of the greedy wind-free path against map side, mean over held-out maps with 95 % intervals.")  # fmt: skip
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     winds = sorted(res.summary["all"]["methods"]["eirl"]["winds"], key=float)
     for name in show:
@@ -377,13 +383,8 @@ def _figures(folder: Path, res: TransferResult) -> dict[str, str]:
             continue
         ys = [m["winds"][w]["success"]["mean"] for w in winds]
         ax.plot([float(w) for w in winds], ys, marker="o", label=LABELS[name])
-    ax.set_xlabel("wind probability")
-    ax.set_ylabel("exact success rate (mean over held-out maps)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    _save(fig, folder / "success_vs_wind.png")
-    plt.close(fig)
-    out["success_vs_wind.png"] = "Exact success rate under wind, mean over every held-out map."
+    finish(fig, ax, "wind probability", "exact success rate (mean over held-out maps)", "success_vs_wind.png",
+           "Exact success rate under wind, mean over every held-out map.")  # fmt: skip
     rows = channel_rows(res)
     pts = [(r["accuracy"], r["normalized_evd"]) for r in rows if r["accuracy"] is not None and r["normalized_evd"] is not None]
     if pts:
@@ -395,12 +396,9 @@ def _figures(folder: Path, res: TransferResult) -> dict[str, str]:
             err = [[r["normalized_evd"] - (i["lo"] or r["normalized_evd"])], [(i["hi"] or r["normalized_evd"]) - r["normalized_evd"]]]
             ax.errorbar([r["accuracy"]], [r["normalized_evd"]], yerr=err, marker="o", capsize=3)
             ax.annotate(r["name"], (r["accuracy"], r["normalized_evd"]), fontsize=7, xytext=(4, 4), textcoords="offset points")
-        ax.set_xlabel("measured command accuracy of the channel (executed = intended)")
-        ax.set_ylabel("normalised EVD on held-out maps")
-        fig.tight_layout()
-        _save(fig, folder / "evd_vs_accuracy.png")
-        plt.close(fig)
-        out["evd_vs_accuracy.png"] = "Normalised EVD on the held-out maps against the channel's measured command accuracy."
+        finish(fig, ax, "measured command accuracy of the channel (executed = intended)",
+               "normalised EVD on held-out maps", "evd_vs_accuracy.png",
+               "Normalised EVD on the held-out maps against the channel's measured command accuracy.", legend=False)  # fmt: skip
     return out
 
 
