@@ -372,3 +372,14 @@ def test_table3_puts_the_demo_map_in_context(tmp_path: Path) -> None:
     report = (tmp_path / "out" / "report.md").read_text(encoding="utf-8")
     assert "A*, all 24 move orders" in report and "Risk-neutral control" in report
     assert "What this map does not show" in report
+
+
+def test_the_pool_note_reads_the_held_out_ids_not_the_description() -> None:
+    from eirl.demo import pool_seen_note
+
+    metrics = {"holdout": {"recordings": [1, 2, 3]}, "trained_on": "all recordings except fold 0"}
+    assert "unseen by it" in pool_seen_note(metrics, np.array([1, 1, 2, 3]), metrics["trained_on"])
+    assert "not unseen" not in pool_seen_note(metrics, np.array([1, 2]), metrics["trained_on"])
+    note = pool_seen_note(metrics, np.array([1, 4, 4]), metrics["trained_on"])
+    assert note.startswith("2 of 3 pool windows") and "not unseen" in note
+    assert "not unseen" in pool_seen_note({}, np.array([5]), "all recordings")

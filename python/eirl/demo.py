@@ -264,8 +264,7 @@ def build_channel(
         f"fold {DEFAULTS['pool_fold']} of the {DEFAULTS['pool_protocol']} protocol (seed 0) of the class "
         "mapped to it, the shipped decoder classifies it, the decoded class's action is executed"
     )
-    if trained_on and "all" in str(trained_on):
-        note += f"; the shipped model was trained on {trained_on}, so these windows are not unseen by it"
+    note += "; " + pool_seen_note(decoder.metrics, data.recordings[held], trained_on)
     info.update(
         task=task,
         bonn=str(bonn),
@@ -285,6 +284,19 @@ def build_channel(
     pooled /= np.maximum(pooled.sum(axis=1, keepdims=True), 1)
     expected_accuracy(info, pooled, votes, tie_note="ties go to the largest summed logit; computed with earliest-decoded ties")
     return channel, info
+
+
+def pool_seen_note(metrics: dict[str, Any], pool_recordings: np.ndarray, trained_on: Any) -> str:
+    """Whether the pool's windows are unseen by the decoder, from the recording ids the model
+    stores as held out (``metrics["holdout"]["recordings"]``), never from its description text."""
+    holdout = metrics.get("holdout")
+    held = set(holdout.get("recordings", [])) if isinstance(holdout, dict) else set()
+    pool = [int(r) for r in pool_recordings]
+    if held and all(r in held for r in pool):
+        return f"all {len(set(pool))} pool recordings are among the model's held-out recordings: unseen by it"
+    seen = sum(r not in held for r in pool)
+    return (f"{seen} of {len(pool)} pool windows come from recordings the model was trained on "
+            f"({trained_on or 'its training set is not recorded'}), so they are not unseen by it")  # fmt: skip
 
 
 def expected_accuracy(info: dict[str, Any], rows: np.ndarray, votes: int, tie_note: str | None = None) -> None:
