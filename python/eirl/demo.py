@@ -358,41 +358,32 @@ def qualify(
     the only one that explains the pushes). Long wandering demonstrations are left out because
     they teach max-margin a reward that pays for staying on the ice (seed 0 with one vote: every
     goal-reaching demonstration, 16 to 32 steps, gave a learned policy that never enters G). The
-    rule used is recorded; with no trajectory at the goal there is nothing to learn from (error)."""
-    strict = demos.qualified(world)
+    rule used is recorded; with no trajectory at the goal there is nothing to learn from (error).
+    The rule is ``eirl.expert_set`` (Rust, shared with ``eirl transfer``); this adds the report's note."""
     need = DEFAULTS["min_qualified"]
-    info: dict[str, Any] = {"strict": len(strict), "min_qualified": need}
-    if len(strict) >= need:
-        return strict, dict(info, rule="strict: goal, no wind push, shortest length"), world
     goals = set(world.map.goals)
-    at_goal = [i for i in range(len(demos)) if demos.states(i)[-1] in goals]
-    calm = [i for i in at_goal if not demos.metadata(i)["wind_pushed"]]
-    if not at_goal:
+    if not any(demos.states(i)[-1] in goals for i in range(len(demos))):
         raise ValueError(
             f"none of the {len(demos)} trajectories reached the goal: the command channel is too noisy "
             "to demonstrate anything (see the decoder's confusion matrix)"
         )
-    why = f"only {len(strict)} trajectories met the strict rule (fewer than {need})"
-
-    def shortest(pool: list[int]) -> tuple[list[int], int]:
-        steps = {i: len(demos.states(i)) - 1 for i in pool}
-        cut = sorted(steps.values())[min(need, len(pool)) - 1]
-        return [i for i in pool if steps[i] <= cut], cut
-
-    if len(calm) >= need or len(calm) == len(at_goal):
-        chosen, cut = shortest(calm)
+    chosen, rule, strict, learn_world = eirl.expert_set(world, demos, need)
+    info: dict[str, Any] = {"strict": strict, "min_qualified": need}
+    if rule == "strict":
+        return chosen, dict(info, rule="strict: goal, no wind push, shortest length"), world
+    # The counts the note names (the rule itself is eirl_irl::expert_set's).
+    at_goal = [i for i in range(len(demos)) if demos.states(i)[-1] in goals]
+    calm = [i for i in at_goal if not demos.metadata(i)["wind_pushed"]]
+    cut = max(len(chosen.states(i)) - 1 for i in range(len(chosen)))
+    why = f"only {strict} trajectories met the strict rule (fewer than {need})"
+    if rule == "relaxed_calm":
         note = (f"{why}: the expert set is the {len(chosen)} shortest ({cut} steps or fewer) of the "
                 f"{len(calm)} trajectories that reached the goal with no wind push")  # fmt: skip
-        rule = "relaxed: goal, no wind push, shortest observed"
-        return eirl.select_demonstrations(demos, chosen), dict(info, rule=rule, note=note), world
-    wind = max(float(demos.metadata(i)["wind"]) for i in at_goal)
-    chosen, cut = shortest(at_goal)
+        return chosen, dict(info, rule="relaxed: goal, no wind push, shortest observed", note=note), world
     note = (f"{why} and {len(calm)} reached the goal unpushed: the expert set is the {len(chosen)} shortest "
             f"({cut} steps or fewer) of the {len(at_goal)} trajectories that reached the goal, wind pushes "
-            f"included, learned on the world with wind {wind:g}")  # fmt: skip
-    learn_world = world.with_wind(wind) if wind > 0 else world
-    rule = "relaxed: goal, shortest observed"
-    return eirl.select_demonstrations(demos, chosen), dict(info, rule=rule, note=note), learn_world
+            f"included, learned on the world with wind {learn_world.wind:g}")  # fmt: skip
+    return chosen, dict(info, rule="relaxed: goal, shortest observed", note=note), learn_world
 
 
 def channel_stats(demos: eirl.Demonstrations) -> dict[str, Any]:

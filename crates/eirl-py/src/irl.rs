@@ -504,7 +504,28 @@ fn apprenticeship(
 }
 
 /// Registers this crate's classes, functions and exceptions on the module.
+/// The expert set of `demos` on `world` (`eirl_irl::expert_set`): the qualified trajectories,
+/// or when fewer than `min_qualified` qualify the shortest observed among those that reached the
+/// goal unpushed, then among those that reached it; with the rule's name, how many met the strict
+/// rule, and the world to learn on (with the trials' wind for the last rule).
+#[pyfunction]
+#[pyo3(signature = (world, demos, min_qualified = 3))]
+fn expert_set(
+    py: Python<'_>,
+    world: PyRef<'_, PyGridWorld>,
+    demos: PyRef<'_, PyDemonstrations>,
+    min_qualified: usize,
+) -> PyResult<(PyDemonstrations, String, usize, PyGridWorld)> {
+    let world = world.world.clone();
+    let inner = demos.inner.clone();
+    let set = py.detach(|| eirl_irl::expert_set(&world, &inner, min_qualified)).map_err(irl_err)?;
+    let rule =
+        serde_json::to_value(set.rule).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default();
+    Ok((PyDemonstrations { inner: set.demos }, rule, set.strict, PyGridWorld::from_world(set.world)))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(expert_set, m)?)?;
     m.add_class::<PyDemonstrations>()?;
     m.add_class::<PyApprenticeship>()?;
     m.add_function(wrap_pyfunction!(simulate_operators, m)?)?;
