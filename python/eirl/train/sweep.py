@@ -193,13 +193,26 @@ def run_fold(
     """One fold of k-fold CV: the dense model and every rate trained on the other folds.
 
     Returns ``{"accuracy": {key: float}, "confusion": {key: array}, "nonzero": {rate key: [nz, total]},
-    "losses": {key: ...}}`` with keys "dense" and f"{rate:g}". Seeds depend only on ``p.seed`` and
-    ``fold_index``, so a fold gives the same numbers whichever process runs it.
+    "losses": {key: ...}}`` with keys "dense" and f"{rate:g}". Seeds depend only on ``p.seed``,
+    ``fold_index`` and each rate's place in ``rates``, so a fold gives the same numbers whichever
+    process runs it (see :func:`run_split`).
+    """
+    return run_split(windows, labels, folds(labels, recordings, protocol, k, p.seed), fold_index, rates, p)
+
+
+def run_split(
+    windows: np.ndarray, labels: np.ndarray, fold: np.ndarray, fold_index: int, rates: list[float], p: TrainParams
+) -> dict[str, Any]:
+    """:func:`run_fold` on a fold assignment computed beforehand (``fold[i]`` the fold of window i).
+
+    The dense model's seed is ``p.seed * 1000 + fold_index * 100``, rate i's ``+ 1 + i``; the
+    protocol does not enter (its fold assignment does).
     """
     classes = int(labels.max()) + 1
-    fold = folds(labels, recordings, protocol, k, p.seed)
     x_all, y_all = torch.from_numpy(windows), torch.from_numpy(labels)
     tr, te = np.flatnonzero(fold != fold_index), np.flatnonzero(fold == fold_index)
+    if len(te) == 0 or len(tr) == 0:
+        raise ValueError(f"fold {fold_index} leaves {len(tr)} training and {len(te)} test windows")
     xt, yt, xe, ye = x_all[tr], y_all[tr], x_all[te], y_all[te]
     seed = p.seed * 1000 + fold_index * 100
     dense, ld = train_dense(xt, yt, classes, p, seed)
@@ -214,6 +227,24 @@ def run_fold(
         out["nonzero"][key] = list(nonzero_counts(model.state_dict().items()))
         out["losses"][key] = lr
     return out
+
+
+def _fold_unit(
+    windows: np.ndarray,
+    labels: np.ndarray,
+    fold_of: dict[str, np.ndarray],
+    protocol: str,
+    fold_index: int,
+    rates: list[float],
+    p: TrainParams,
+) -> dict[str, Any]:
+    """One (protocol, fold) unit of the sweep, as the executors call it (the arrays shared)."""
+    return run_split(windows, labels, fold_of[protocol], fold_index, rates, p)
+
+
+def unit_key(protocol: str, fold_index: int) -> str:
+    """The key that names a (protocol, fold) unit in progress and error messages."""
+    return f"{protocol}/fold{fold_index}"
 
 
 def _summarise(protocol: str, k: int, runs: list[dict[str, Any]], rates: list[float], classes: int) -> dict[str, Any]:
@@ -236,19 +267,6 @@ def _summarise(protocol: str, k: int, runs: list[dict[str, Any]], rates: list[fl
     return {"protocol": protocol, "folds": k, "folds_run": len(runs), "table": table, "losses": losses}
 
 
-_WORKER: dict[str, Any] = {}
-
-
-def _worker_init(windows: np.ndarray, labels: np.ndarray, recordings: np.ndarray, threads: int) -> None:
-    torch.set_num_threads(threads)
-    _WORKER.update(windows=windows, labels=labels, recordings=recordings)
-
-
-def _worker_fold(protocol: str, fold_index: int, rates: list[float], p: TrainParams, k: int) -> dict[str, Any]:
-    w = _WORKER
-    return run_fold(w["windows"], w["labels"], w["recordings"], protocol, fold_index, rates, p, k)
-
-
 def cross_validate_all(
     windows: np.ndarray,
     labels: np.ndarray,
@@ -260,36 +278,47 @@ def cross_validate_all(
     fold_limit: int | None = None,
     jobs: int = 1,
     threads: int = 1,
+    executor: str | None = None,
+    ray_address: str | None = None,
 ) -> dict[str, dict[str, Any]]:
     """k-fold CV of the dense model and every rate under each protocol, as {protocol: result}.
 
-    With ``jobs`` > 1 the (protocol, fold) units run in that many worker processes (spawned, each
-    with ``threads`` torch threads; one progress bar over the units); the numbers are the same as
-    with ``jobs`` = 1, since each fold's seeds depend only on the fold.
+    The folds of each protocol are computed once here; the (protocol, fold) units run on
+    ``executor`` (:mod:`.executors`: ``serial``, ``process`` with ``jobs`` spawned workers of
+    ``threads`` torch threads each, or ``ray``, a local cluster of ``jobs`` CPUs or the one at
+    ``ray_address``); ``None`` is ``process`` when ``jobs`` > 1, else ``serial``. One progress bar
+    over the units. The numbers are the same on every executor, since each unit's seeds depend
+    only on ``p.seed`` and its fold. A unit failing twice raises
+    :class:`.executors.UnitsFailed` naming it, after the other units ran.
     """
+    from .executors import run_units
+
     p.check()
     if jobs < 1:
         raise ValueError(f"jobs {jobs} must be >= 1")
+    if executor is None:
+        executor = "process" if jobs > 1 else "serial"
     classes = int(labels.max()) + 1
-    units = [(protocol, f) for protocol in protocols for f in range(fold_limit or k)]
-    done: dict[tuple[str, int], dict[str, Any]] = {}
-    if jobs == 1:
-        for protocol, f in tqdm(units, desc="CV folds", disable=not p.progress):
-            done[(protocol, f)] = run_fold(windows, labels, recordings, protocol, f, rates, p, k)
-    else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        quiet = replace(p, progress=False)
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(
-            jobs, mp_context=ctx, initializer=_worker_init, initargs=(windows, labels, recordings, threads)
-        ) as pool:
-            futures = {pool.submit(_worker_fold, pr, f, rates, quiet, k): (pr, f) for pr, f in units}
-            for fut in tqdm(as_completed(futures), total=len(units), desc="CV folds", disable=not p.progress):
-                done[futures[fut]] = fut.result()
+    fold_of = {protocol: folds(labels, recordings, protocol, k, p.seed) for protocol in protocols}
+    quiet = p if executor == "serial" else replace(p, progress=False)
+    units = {
+        unit_key(protocol, f): (protocol, f, list(rates), quiet) for protocol in protocols for f in range(fold_limit or k)
+    }
+    done = run_units(
+        _fold_unit,
+        (windows, labels, fold_of),
+        units,
+        executor=executor,
+        jobs=jobs,
+        threads=threads,
+        address=ray_address,
+        progress=p.progress,
+        desc="CV folds",
+    )
     return {
-        protocol: _summarise(protocol, k, [done[(protocol, f)] for f in range(fold_limit or k)], rates, classes)
+        protocol: _summarise(
+            protocol, k, [done[unit_key(protocol, f)] for f in range(fold_limit or k)], rates, classes
+        )
         for protocol in protocols
     }
 
