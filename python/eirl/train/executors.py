@@ -163,27 +163,23 @@ def _process(
     from concurrent.futures.process import BrokenProcessPool
 
     ctx = multiprocessing.get_context("spawn")
-    pools: list[ProcessPoolExecutor] = []
-
-    def new_pool() -> ProcessPoolExecutor:
-        pools.append(ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_worker_init, initargs=(shared, threads)))
-        return pools[-1]
+    pool = ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_worker_init, initargs=(shared, threads))
 
     def submit(key: Hashable) -> Future[Any]:
         try:
-            return pools[-1].submit(_worker_call, fn, units[key])
-        except BrokenProcessPool:  # a worker died (killed, out of memory): retries get a fresh pool
-            return new_pool().submit(_worker_call, fn, units[key])
+            return pool.submit(_worker_call, fn, units[key])
+        except BrokenProcessPool as e:  # a worker died (killed, out of memory): the unit fails
+            fut: Future[Any] = Future()
+            fut.set_exception(e)
+            return fut
 
     def wait_some(futures: list[Future[Any]]) -> list[Future[Any]]:
         return list(wait(futures, return_when=FIRST_COMPLETED).done)
 
-    new_pool()
     try:
         return _gather(units, submit, wait_some, lambda fut: fut.result(), progress, desc)
     finally:
-        for pool in pools:
-            pool.shutdown(wait=True, cancel_futures=True)
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _ray_call(fn: Callable[..., Any], threads: int, args: tuple[Any, ...], *shared: Any) -> Any:
