@@ -12,6 +12,11 @@ segment protocol (``folds(labels, recordings, "segment", --folds, --seed)``, the
 pool uses with K = 0, 5 folds, seed 0); the model's metrics then carry ``holdout`` = {protocol, fold,
 folds, seed, recordings (the held-out global recording ids), windows, accuracy, confusion} so the
 held-out pool can be rebuilt and checked.
+
+``--executor serial|process|ray`` runs the independent (protocol, fold) units in this process, in
+``--jobs`` worker processes, or as Ray tasks (the `ray` extra; a local cluster of ``--jobs`` CPUs,
+or the cluster at ``--ray-address``, ``auto`` for the running one); the numbers are the same. A
+unit that fails twice is named in the error, and nothing is written.
 """
 
 from __future__ import annotations
@@ -71,6 +76,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--jobs", type=int, default=1, help="worker processes for the CV folds (default 1; same numbers)"
     )
+    p.add_argument(
+        "--executor",
+        choices=["serial", "process", "ray"],
+        default=None,
+        help="where the (protocol, fold) units run: serial, process (--jobs processes) or ray "
+        "(a local cluster of --jobs CPUs, or --ray-address); default process if --jobs > 1, else serial",
+    )
+    p.add_argument("--ray-address", default=None, help="join this Ray cluster ('auto': the running one)")
     p.add_argument("--export-rate", default="0.6", help="rate of the exported model, or 'none'")
     p.add_argument(
         "--export-holdout-fold",
@@ -213,6 +226,16 @@ def check_args(args: argparse.Namespace) -> None:
         raise ValueError(f"export holdout fold {holdout} is outside 0..{args.folds - 1}")
 
 
+def check_executor(args: argparse.Namespace) -> None:
+    """``--executor`` and ``--ray-address``, and the `ray` extra for ``ray`` (before any output)."""
+    if getattr(args, "ray_address", None) is not None and args.executor != "ray":
+        raise ValueError("--ray-address needs --executor ray")
+    if getattr(args, "executor", None) == "ray":
+        from .executors import check_ray
+
+        check_ray()
+
+
 def train_decoder(args: argparse.Namespace) -> int:
     """Runs the command; returns the exit status. Every option is checked and the `train` extra
     looked for before anything is written; the output folder is built whole or not at all
@@ -221,6 +244,7 @@ def train_decoder(args: argparse.Namespace) -> int:
 
     check_args(args)
     check_extra()
+    check_executor(args)
     check_out_dir(Path(args.out), args.force)
     from .bonn import load_task
 
@@ -271,6 +295,8 @@ def _train(args: argparse.Namespace, data: Any, out: Path) -> int:
         args.fold_limit,
         jobs=args.jobs,
         threads=args.threads,
+        executor=args.executor,
+        ray_address=args.ray_address,
     )
     cv_seconds = time.time() - started
     metrics: dict[str, Any] = {
