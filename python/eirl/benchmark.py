@@ -451,6 +451,17 @@ def claims(res: TransferResult) -> list[str]:
     out = []
     for t in res.summary["targets"]:
         out.append(f"**{'met' if t['met'] else 'MISSED'}** — {t['rule']}: measured {_f(t['value'])}.")
+    rn = res.summary["all"]["methods"].get("risk_neutral")
+    if rn is not None:
+        rpc = rn["risk_per_cell"]["mean"]
+        out.append(
+            f"The risk-neutral control reaches the goal on {100 * rn['reached_goal']:.0f} % of the maps"
+            + ("" if rpc is None else f", at risk per cell {rpc:.3f}")
+            + f", normalised EVD {_f(rn['normalized_evd']['mean'])}; EIRL: "
+            + f"{100 * res.summary['all']['methods']['eirl']['reached_goal']:.0f} %, "
+            + f"{_f(res.summary['all']['methods']['eirl']['risk_per_cell']['mean'])}, "
+            + f"{_f(res.summary['all']['methods']['eirl']['normalized_evd']['mean'])}."
+        )
     return out
 
 
@@ -535,7 +546,7 @@ def blocks(res: TransferResult, figures: dict[str, str]) -> list[Any]:
                 "The one-hot reward is the 8x8 per-cell reward resampled to the target map: it cannot transfer.",
                 "A* returns one of many equally short paths by tie-breaking; its spread over the 24 move orders "
                 "is the fair reference (`astar_orders`), the paper's right-first order RDLU one of them.",
-                "EIRL at the paper's fixed γ = 0.9 is shown beside the time-scaled rule of ARCHITECTURE.md.",
+                "EIRL at the paper's fixed γ = 0.9 is shown beside the time-scaled rule (docs/transfer.md).",
                 f"Timings (also in `timings.json`, not in `results.json`): learning {res.timings.get('learn_s', 0):.1f} s, "
                 f"maps {res.timings.get('maps_s', 0):.1f} s wall; summed over threads: "
                 + ", ".join(f"{k} {v:.1f} s" for k, v in res.timings.get("phases_thread_s", {}).items())
