@@ -8,12 +8,12 @@ OUT ?= eirl-out
 CARGO_TEST_FLAGS ?= --workspace --exclude eirl-py
 FUZZ_CASES ?= 20000
 
-.PHONY: help demo test lint fmt rust-test bench-test wheel ray venv stubtest pytest fuzz bench clean
+.PHONY: help demo test lint fmt rust-test bench-test build wheel ray venv stubtest pytest fuzz bench clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
 
-demo: wheel ## set up and run the whole pipeline on the built-in 8x8 map
+demo: build ## set up and run the whole pipeline on the built-in 8x8 map (no torch needed)
 	$(VENV)/bin/eirl demo --out $(OUT)
 
 test: lint rust-test bench-test wheel ray stubtest pytest ## everything CI checks: fmt, clippy, cargo tests, benches once, wheel, stubs, pytest
@@ -37,10 +37,13 @@ $(VENV)/.ok: pyproject.toml
 	$(PIP) install "maturin>=1.7,<2"
 	touch $@
 
-wheel: venv ## build the release wheel and install it (with the train, gym and test extras) into .venv
+build: venv ## build the release wheel and install it with its dependencies (no extras) into .venv
 	rm -rf dist
 	$(VENV)/bin/maturin build --release --out dist -q
 	$(PIP) install --force-reinstall --no-deps dist/eirl-*.whl
+	$(PIP) install "$$(ls dist/eirl-*.whl)"
+
+wheel: build ## the release wheel with the train, gym and test extras in .venv
 	$(PIP) install "$$(ls dist/eirl-*.whl)[train,gym,test]"
 
 ray: wheel ## add the ray extra (for train-decoder --executor ray and its tests) to .venv
