@@ -69,7 +69,7 @@ impl Policy<'_> {
 
     /// The probability of action `a` in state `s`.
     #[inline]
-    fn prob(&self, s: usize, a: usize) -> f64 {
+    pub(crate) fn prob(&self, s: usize, a: usize) -> f64 {
         match *self {
             Policy::Deterministic(p) => f64::from(u8::from(p[s] as usize == a)),
             Policy::Stochastic(p) => p[4 * s + a],

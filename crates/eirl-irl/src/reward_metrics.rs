@@ -19,9 +19,9 @@
 //!   1 for opposite ones.
 
 use crate::error::{Error, Result, check_gamma};
-use crate::expectations::Policy;
+use crate::expectations::{Policy, discounted_occupancy};
 use eirl_gridworld::GridWorld;
-use eirl_rl::{Reward, ViParams, state_occupancy, value_iteration};
+use eirl_rl::{Reward, ViParams, value_iteration};
 
 /// The expected value difference `V*_r(s₀) − V^π_r(s₀) ≥ 0` of `policy` under the true per-state
 /// entry reward `true_reward`, discounted by `γ ∈ [0, 1)` (see the module docs). The optimal
@@ -65,24 +65,20 @@ pub fn policy_value(world: &GridWorld, reward: &[f64], policy: Policy<'_>, gamma
     world.check_state_vector("reward", reward)?;
     let n = world.n_states();
     policy.check(n)?;
-    let probs: Vec<f64> = match policy {
-        Policy::Stochastic(p) => p.to_vec(),
-        Policy::Deterministic(p) => {
-            let mut v = vec![0.0; 4 * n];
-            for (s, &a) in p.iter().enumerate() {
-                v[4 * s + usize::from(a)] = 1.0;
-            }
-            v
-        }
-    };
-    let d = state_occupancy(world, &probs, gamma, None)?;
+    // The sparse power series over the policy's support (cheap for a deterministic policy on
+    // a large map), not the dense occupancy MCE needs for its stochastic policies.
+    let d = discounted_occupancy(world, policy, gamma)?;
     let (map, model) = (world.map(), world.model());
     let mut value = 0.0;
     for s in (0..n).filter(|&s| !map.is_terminal(s) && d[s] != 0.0) {
         for a in 0..4 {
+            let pa = policy.prob(s, a);
+            if pa == 0.0 {
+                continue;
+            }
             let (next, p) = model.row(s, a);
             let step: f64 = next.iter().zip(p).map(|(&t, &pt)| pt * reward[t as usize]).sum();
-            value += d[s] * probs[4 * s + a] * step;
+            value += d[s] * pa * step;
         }
     }
     Ok(value)

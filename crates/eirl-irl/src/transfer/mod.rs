@@ -31,8 +31,8 @@
 //! # EVD
 //!
 //! `EVD = V*(start) − V^π(start)` under the operators' true reward, planned by the same rule on
-//! the same wind-free world; `V^π(start) = (dᵀr − r(start)) / γ` with `d` the discounted
-//! occupancy of π ([`crate::discounted_occupancy`], entry-reward convention). Normalised:
+//! the same wind-free world; `V^π(start)` is [`crate::policy_value`] (from the discounted
+//! occupancy of π, entry-reward convention). Normalised:
 //! `EVD / (V*(start) − V^uniform(start))`, `V^uniform` the uniformly random policy's value.
 
 mod spec;
@@ -45,11 +45,12 @@ use crate::apprenticeship::{ApprenticeshipParams, Method, PooledMap, apprentices
 use crate::channel::{CommandChannel, ConfusionChannel, PerfectChannel};
 use crate::demonstrations::Demonstrations;
 use crate::error::{Error, Result};
-use crate::expectations::{Policy, discounted_occupancy, empirical_expectations};
+use crate::expectations::{Policy, empirical_expectations};
 use crate::experts::{ExpertRule, expert_set};
 use crate::features::Features;
 use crate::mce::{MceParams, mce_irl};
 use crate::operators::{OperatorModel, OperatorReward, ProtocolParams, simulate_operators};
+use crate::reward_metrics::policy_value;
 use crate::voting::Voting;
 use eirl_gridworld::{Action, Dynamics, GridMap, GridWorld, RewardSchedule};
 use eirl_rl::{
@@ -317,15 +318,18 @@ impl LearnedReward {
     }
 }
 
-fn executed_accuracy(demos: &Demonstrations) -> Option<f64> {
+/// The share of commands executed as intended, over the demonstrations of every source map
+/// (`None` without intents), and the number of trajectories.
+fn executed_accuracy(sources: &[(GridWorld, Demonstrations)]) -> (Option<f64>, usize) {
+    let trajectories = || sources.iter().flat_map(|(_, d)| &d.trajectories);
     let (mut n, mut ok) = (0usize, 0usize);
-    for st in demos.trajectories.iter().flat_map(|t| &t.steps) {
+    for st in trajectories().flat_map(|t| &t.steps) {
         if let Some(i) = st.intended {
             n += 1;
             ok += usize::from(i == st.a);
         }
     }
-    (n > 0).then(|| ok as f64 / n as f64)
+    ((n > 0).then(|| ok as f64 / n as f64), trajectories().count())
 }
 
 /// Learns a reward from demonstrations on `world` (the expert set chosen by [`expert_set`]).
@@ -421,8 +425,7 @@ pub fn learn_pooled(
         (r.w().to_vec(), r.status.as_str().to_owned(), r.iterations)
     };
     let defaults: Vec<Features> = sets.iter().map(|(w, _)| Features::default_for(w.map())).collect();
-    let all_demos =
-        Demonstrations::new(used.iter().flat_map(|(_, d)| d.trajectories.iter().cloned()).collect());
+    let (accuracy, trajectories) = executed_accuracy(used);
     Ok(LearnedReward {
         name: name.into(),
         features,
@@ -433,11 +436,11 @@ pub fn learn_pooled(
         gamma: cfg.gamma,
         channel: "file".into(),
         risk_penalty: None,
-        trajectories: all_demos.len(),
+        trajectories,
         experts: total,
         strict: sets.iter().map(|(_, s)| s.strict).sum(),
         rule: sets.iter().map(|(_, s)| s.rule).max().unwrap_or(ExpertRule::Strict),
-        executed_accuracy: executed_accuracy(&all_demos),
+        executed_accuracy: accuracy,
         mu_expert: pooled_mu(&defaults)?,
         mu_error: None,
         status,
@@ -533,10 +536,7 @@ pub fn learn_channels(cfg: &SourceConfig, channels: &[ChannelSpec]) -> Result<Ve
         .iter()
         .map(|ch| {
             let sources = operator_demos(cfg, cfg.risk_penalty, ch)?;
-            let all = Demonstrations::new(
-                sources.iter().flat_map(|(_, d)| d.trajectories.iter().cloned()).collect(),
-            );
-            let (acc, n) = (executed_accuracy(&all), all.len());
+            let (acc, n) = executed_accuracy(&sources);
             match learn_pooled(&ch.name, &sources, FeatureKind::Default, cfg) {
                 Ok(mut r) => {
                     r.channel = ch.name.clone();
@@ -878,10 +878,7 @@ impl MapCtx {
 
     /// `V^π(start)` under the operators' (scaled) reward.
     fn value(&self, policy: Policy<'_>) -> Result<f64> {
-        let d = discounted_occupancy(&self.calm, policy, self.planning.gamma)?;
-        let start = self.calm.map().start();
-        let dr: f64 = d.iter().zip(&self.truth).map(|(a, b)| a * b).sum();
-        Ok((dr - self.truth[start]) / self.planning.gamma)
+        policy_value(&self.calm, &self.truth, policy, self.planning.gamma)
     }
 
     fn report(&self, policy: &[u8], keep_path: bool) -> Result<MethodReport> {
