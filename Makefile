@@ -8,7 +8,7 @@ OUT ?= eirl-out
 CARGO_TEST_FLAGS ?= --workspace --exclude eirl-py
 FUZZ_CASES ?= 20000
 
-.PHONY: help demo test lint fmt rust-test bench-test build wheel ray venv stubtest pytest fuzz bench clean
+.PHONY: help demo test lint fmt rust-test bench-test build wheel ray venv stubtest pytest bare fuzz bench clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -16,7 +16,7 @@ help: ## list the targets
 demo: build ## set up and run the whole pipeline on the built-in 8x8 map (no torch needed)
 	$(VENV)/bin/eirl demo --out $(OUT)
 
-test: lint rust-test bench-test wheel ray stubtest pytest ## everything CI checks: fmt, clippy, cargo tests, benches once, wheel, stubs, pytest
+test: lint rust-test bench-test wheel ray stubtest pytest bare ## everything CI checks: fmt, clippy, cargo tests, benches once, wheel, stubs, pytest, bare install
 
 lint: ## rustfmt --check and clippy -D warnings
 	cargo fmt --all --check
@@ -54,6 +54,9 @@ stubtest: ## check the hand-written .pyi stubs against the built module
 
 pytest: ## the Python test suite (no test collected is a failure)
 	cd tests && ../$(PY) -m pytest -q -p no:cacheprovider .
+
+bare: build ## the wheel in a fresh venv without extras: eirl demo from an empty folder decodes real EEG, writes figures
+	$(PYTHON) tests/bare_install.py "$$(ls dist/eirl-*.whl)"
 
 fuzz: wheel ## fuzz the map parser, MCAP reader and model loader longer (FUZZ_CASES cases each)
 	@start=$$(date +%s); \

@@ -119,8 +119,10 @@ BAD: list[tuple[str, list[str], str]] = [
     ("corrupt demos for demo", ["demo", "--out", "{tmp}/o", "--demos", "{corrupt}"], "mcap"),
     ("unknown channel", ["demo", "--channel", "telepathy"], "invalid choice"),
     ("wind out of range", ["demo", "--out", "{tmp}/o", "--wind", "2", "--channel", "perfect"], "--wind"),
-    ("missing bonn folder", ["demo", "--out", "{tmp}/o", "--decoder", "{fixture}", "--bonn", "{tmp}/nobonn",
-                             "--channel", "decoder"], "bonn"),  # fmt: skip
+    ("missing bonn folder", ["demo", "--out", "{tmp}/o", "--bonn", "{tmp}/nobonn", "--channel", "decoder"],
+     "bonn root"),  # fmt: skip
+    ("decoder without a pool", ["demo", "--out", "{tmp}/o", "--decoder", "{fixture}", "--channel", "decoder"],
+     "no held-out recording ids"),  # fmt: skip
     ("bad wind list", ["evaluate", "--method", "astar", "--winds", "0.1,abc"], "wind list"),
     ("wind list out of range", ["evaluate", "--method", "astar", "--winds", "0.1,1.5"], "wind list"),
     ("weights not json", ["plan", "--method", "eirl", "--weights", "{notjson}"], "not JSON"),

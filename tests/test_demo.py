@@ -335,7 +335,7 @@ def test_confusion_channel_with_the_shipped_decoder(tmp_path: Path, capsys: pyte
     out = tmp_path / "out"
     env_bonn = os.environ.pop("EIRL_BONN_DIR", None)
     try:
-        status = main(["demo", "--out", str(out), "--quiet", "--decoder", str(SHIPPED[0]), "--rollouts", "1000"])
+        status = main(["demo", "--out", str(out), "--quiet", "--decoder", str(SHIPPED[0]), "--channel", "confusion", "--rollouts", "1000"])
     finally:
         if env_bonn is not None:
             os.environ["EIRL_BONN_DIR"] = env_bonn

@@ -171,13 +171,16 @@ def test_quit_keeps_only_finished_trials(tmp_path: Path) -> None:
 
 
 @needs_demonstrations
-def test_decoder_channel_records_windows(tmp_path: Path) -> None:
+@pytest.mark.parametrize("from_bonn", [False, True])
+def test_decoder_channel_records_windows(tmp_path: Path, from_bonn: bool) -> None:
+    """The shipped decoder on its held-out EEG: the pool shipped with eirl, or the same
+    recordings read from the Bonn folder."""
     bonn = bonn_dir()
-    if bonn is None:
+    if from_bonn and bonn is None:
         pytest.skip("the Bonn EEG data is not at EIRL_BONN_DIR or ../shared/data/bonn")
     out = tmp_path / "eeg.mcap"
     keys = ("\x1b[C" * 30).encode() + b"q"
-    args = ["--out", str(out), "--decoder", str(FIXTURE_MODEL), "--bonn", str(bonn), "--trials", "1"]
+    args = ["--out", str(out), "--decoder", "shipped", "--trials", "1"] + (["--bonn", str(bonn)] if from_bonn else [])
     r = drive_pipe(args, keys, tmp_path)
     assert r.returncode in (0, 1), r.stderr
     assert "decoded class" in r.stdout
@@ -208,7 +211,8 @@ def test_read_keys_decodes_arrows_and_letters() -> None:
         (["--trials", "0"], "--trials 0"),
         (["--seed", "-1"], "--seed -1"),
         (["--out", "no/such/folder/x.mcap"], "no/such/folder"),
-        (["--decoder", "model.safetensors"], "--bonn"),
+        (["--decoder", "model.safetensors"], "model.safetensors"),
+        (["--decoder", str(FIXTURE_MODEL)], "no held-out recording ids"),
         (["--bonn", "."], "--decoder"),
     ],
 )

@@ -43,7 +43,7 @@ import numpy as np
 
 import eirl
 
-from . import stages
+from . import eeg, stages
 
 #: Embedded defaults of the demo (method.md §8 and §10; the paper's protocol).
 DEFAULTS: dict[str, Any] = {
@@ -79,9 +79,6 @@ LABELS: dict[str, str] = {
 }
 #: Seeds of shaped Q-learning's spread on the demo map (seed, seed + 1, …).
 SHAPED_SEEDS = 5
-#: Where the shipped decoder is looked for (first found wins), after ``--decoder`` and
-#: ``EIRL_DECODER``: ``models/*/decoder.safetensors`` under the working folder and the checkout.
-MODEL_GLOB = "models/*/decoder.safetensors"
 
 
 def eirl_key(lam: float) -> str:
@@ -94,13 +91,15 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("demo", help="run the whole pipeline on the built-in 8x8 map", description=__doc__,
                        formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     stages.add_out_args(p, "eirl-out")
-    p.add_argument("--bonn", type=Path, help="Bonn EEG folder for the decoder channel (default: $EIRL_BONN_DIR)")
+    p.add_argument("--bonn", type=Path,
+                   help="read the decoder's held-out recordings from this Bonn folder instead of the EEG pool "
+                        "shipped with eirl (default: $EIRL_BONN_DIR)")  # fmt: skip
     p.add_argument("--wind", type=float, default=DEFAULTS["wind"], help="wind probability of the trials (0.1)")
     p.add_argument("--seed", type=stages.seed_arg, default=0, help="seed of every random step (default 0)")
     p.add_argument("--demos", type=Path, help="use this demonstration set (MCAP) instead of simulated operators")
-    p.add_argument("--decoder", type=Path, help="decoder model (default: the shipped one, see MODEL_GLOB)")
+    p.add_argument("--decoder", type=Path, help="decoder model (default: $EIRL_DECODER, else the one shipped with eirl)")
     p.add_argument("--channel", choices=("auto", "decoder", "confusion", "perfect"), default="auto",
-                   help="command channel (auto: decoder with Bonn data, else confusion)")  # fmt: skip
+                   help="command channel (auto: the decoder on real EEG when the decoder has a pool, else confusion)")  # fmt: skip
     p.add_argument("--votes", type=stages.count_arg(0), default=DEFAULTS["votes"],
                    help="decoded windows per command, the plurality class executed (default 5; 1 = the paper)")  # fmt: skip
     p.add_argument("--episodes", type=stages.count_arg(1), default=stages.Q_DEFAULTS["episodes"], help="Q-learning episodes")
@@ -130,8 +129,8 @@ class Progress:
 # ---- the decoder and the command channel -----------------------------------------------------
 
 
-def find_decoder(explicit: Path | None) -> Path | None:
-    """The decoder model to use: ``explicit``, ``$EIRL_DECODER``, or the shipped one."""
+def find_decoder(explicit: Path | None) -> Path:
+    """The decoder model to use: ``explicit``, ``$EIRL_DECODER``, or the one shipped in the wheel."""
     if explicit is not None:
         if not explicit.is_file():
             raise FileNotFoundError(f"decoder model {explicit} does not exist")
@@ -141,18 +140,7 @@ def find_decoder(explicit: Path | None) -> Path | None:
         if not Path(env).is_file():
             raise FileNotFoundError(f"EIRL_DECODER={env} does not exist")
         return Path(env)
-    roots = [Path.cwd(), Path(__file__).resolve().parents[2]]
-    for root in roots:
-        found = sorted(root.glob(MODEL_GLOB))
-        # The navigation decoder: the first model of the ABCD task, else the first with 4 classes.
-        for want in (lambda d: d.task == DEFAULTS["task"], lambda d: d.classes == 4):
-            for path in found:
-                try:
-                    if want(eirl.Decoder.load(path)):
-                        return path
-                except (eirl.EirlError, OSError, ValueError):
-                    continue
-    return None
+    return eeg.shipped_decoder_path()
 
 
 def row_stochastic(counts: np.ndarray) -> np.ndarray:
@@ -205,7 +193,7 @@ def build_channel(
     info: dict[str, Any] = {}
     if decoder is not None:
         info["decoder"] = {
-            "path": str(decoder_path),
+            "path": "shipped with eirl" if decoder_path == eeg.shipped_decoder_path() else str(decoder_path),
             "task": decoder.task,
             "classes": decoder.classes,
             "class_names": decoder.class_names,
@@ -214,14 +202,22 @@ def build_channel(
             "nonzero_weights": list(decoder.nonzero_weights),
             "trained_on": decoder.metrics.get("trained_on"),
         }
+    pool, no_pool = None, None
+    if decoder is not None and kind in ("auto", "decoder"):
+        try:
+            pool = eeg.load_pool(decoder, bonn)
+        except (eeg.PoolError, eeg.BonnError) as e:
+            if kind == "decoder":
+                raise
+            no_pool = str(e)
     if kind == "auto":
-        kind = "decoder" if bonn is not None else ("confusion" if decoder is not None else "perfect")
+        kind = "decoder" if pool is not None else ("confusion" if decoder is not None else "perfect")
     if kind in ("decoder", "confusion") and decoder is None:
-        raise FileNotFoundError(f"the {kind} channel needs a decoder model: none found ({MODEL_GLOB}); give --decoder")
+        raise FileNotFoundError(f"the {kind} channel needs a decoder model: give --decoder or set EIRL_DECODER")
     info["kind"] = kind
     info["votes"] = votes
     if kind == "perfect":
-        info["note"] = "perfect channel: every intended action is executed (no decoder model found)"
+        info["note"] = "perfect channel: every intended action is executed (no decoder model)"
         return "perfect", info
     assert decoder is not None
     if kind == "confusion":
@@ -229,47 +225,40 @@ def build_channel(
         if counts is None:
             raise ValueError(f"decoder {decoder_path} stores no confusion matrix for the confusion channel")
         matrix = row_stochastic(counts)
+        why = f"no EEG pool for this decoder ({no_pool})" if no_pool else "the confusion channel was asked for"
         info.update(
             matrix=matrix.tolist(),
             counts=np.asarray(counts).tolist(),
             protocol=decoder.metrics.get("confusion_protocol"),
-            note="no EEG data given: the confusion channel samples each executed action from the shipped "
-            "decoder's measured cross-validation confusion matrix",
+            note=f"{why}: the confusion channel samples each executed action from the decoder's measured "
+            "cross-validation confusion matrix; no EEG is decoded",
         )
         expected_accuracy(info, action_rows(matrix, decoder.class_to_action), votes)
         return matrix, info
-    if bonn is None:
-        raise FileNotFoundError("the decoder channel needs the Bonn EEG folder: give --bonn DIR or set EIRL_BONN_DIR")
-    if not bonn.is_dir():
-        raise FileNotFoundError(f"the decoder channel needs the Bonn EEG folder: {bonn} is not a folder")
-    from .train.bonn import TASKS, load_task  # numpy only: eirl.train imports torch lazily
-    from .train.folds import folds
-
-    task = decoder.task if decoder.task in TASKS else DEFAULTS["task"]
-    log(f"loading the Bonn {task} windows from {bonn}")
-    data = load_task(bonn, task)
-    if int(data.labels.max()) + 1 != decoder.classes:
-        raise ValueError(f"the {task} task has {int(data.labels.max()) + 1} classes, the decoder {decoder.classes}")
-    fold = folds(data.labels, data.recordings, DEFAULTS["pool_protocol"], 5, 0)
-    held = np.flatnonzero(fold == DEFAULTS["pool_fold"])
-    windows, labels = data.windows[held], data.labels[held]
-    channel = eirl.DecoderChannel(decoder, windows, labels, seed=seed, ids=held, votes=votes)
+    assert pool is not None
+    log(f"decoder channel: {len(pool.ids)} held-out {pool.task} recordings ({pool.source})")
+    windows, labels, recordings = pool.windows(decoder.window)
+    per = windows.shape[0] // len(pool.ids)
+    # A window's id: its recording's global id · 16 + its index in the recording.
+    ids = recordings * per + np.tile(np.arange(per), len(pool.ids))
+    channel = eirl.DecoderChannel(decoder, windows, labels, seed=seed, ids=ids, votes=votes)
     predicted = decoder.predict_batch(windows)
     c = decoder.classes
     confusion = np.zeros((c, c), dtype=np.int64)
     np.add.at(confusion, (labels, predicted), 1)
     trained_on = decoder.metrics.get("trained_on")
+    source = "the EEG pool shipped with eirl" if pool.source == "packaged" else f"the Bonn folder {pool.source}"
     note = (
-        f"decoder channel: each intended action picks (seeded) one of {len(held)} Bonn {task} windows of "
-        f"fold {DEFAULTS['pool_fold']} of the {DEFAULTS['pool_protocol']} protocol (seed 0) of the class "
-        "mapped to it, the shipped decoder classifies it, the decoded class's action is executed"
+        f"decoder channel on real EEG: each intended action picks (seeded) one of the {len(windows)} windows of the "
+        f"decoder's {len(pool.ids)} held-out {pool.task} recordings ({source}) of the class mapped to it, the "
+        "decoder classifies it, the decoded class's action is executed"
     )
-    note += "; " + pool_seen_note(decoder.metrics, data.recordings[held], trained_on)
+    note += "; " + pool_seen_note(decoder.metrics, recordings, trained_on)
     info.update(
-        task=task,
-        bonn=str(bonn),
-        pool={"protocol": DEFAULTS["pool_protocol"], "fold": DEFAULTS["pool_fold"], "folds": 5, "seed": 0},
-        windows=len(held),
+        task=pool.task,
+        bonn=None if pool.source == "packaged" else pool.source,
+        pool=pool.describe(),
+        windows=len(windows),
         windows_per_action=channel.windows_per_action,
         pool_accuracy=float(np.mean(predicted == labels)),
         pool_confusion=confusion.tolist(),

@@ -33,6 +33,8 @@ import numpy as np
 
 import eirl
 
+from . import eeg
+
 #: Action numbers (as in Gymnasium's FrozenLake).
 LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
 #: Key bytes (after decoding escape sequences) → action.
@@ -87,38 +89,6 @@ def read_keys(fd: int, interactive: bool) -> Iterator[str]:
 
 
 # ---- the decoder channel -----------------------------------------------------------------------
-
-
-def _bonn_windows(decoder: eirl.Decoder, root: Path, recordings: int = 10) -> tuple[np.ndarray, np.ndarray]:
-    """Windows and labels of each decoder class from the Bonn folder ``root`` (the last
-    ``recordings`` files of each class's set, 16 windows of 256 samples per file), without torch.
-    """
-    folders = {"A": "Z", "B": "O", "C": "N", "D": "F", "E": "S"}
-    if not root.is_dir():
-        raise RecordError(f"bonn folder {root} is not a directory")
-    windows, labels = [], []
-    for label, name in enumerate(decoder.class_names):
-        letter = name[:1].upper()
-        if letter not in folders or (len(name) > 1 and name[1] not in " ("):
-            raise RecordError(f"decoder class {label} ({name!r}) names no Bonn set A-E")
-        folder = folders[letter]
-        for number in range(101 - recordings, 101):
-            path = next(
-                (p for p in (root / folder / f"{folder}{number:03d}{e}" for e in (".txt", ".TXT")) if p.is_file()),
-                None,
-            )
-            if path is None:
-                raise RecordError(f"missing bonn recording {root / folder / f'{folder}{number:03d}.txt'}")
-            try:
-                x = np.loadtxt(path, dtype=np.float32)
-            except ValueError as e:
-                raise RecordError(f"malformed bonn recording {path}: {e}") from None
-            count = x.size // decoder.window
-            if x.ndim != 1 or count == 0:
-                raise RecordError(f"malformed bonn recording {path}: {x.size} samples")
-            windows.append(x[: count * decoder.window].reshape(count, decoder.window))
-            labels.extend([label] * count)
-    return np.concatenate(windows), np.asarray(labels, dtype=np.int64)
 
 
 @dataclass
@@ -369,8 +339,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--wind", type=float, default=0.0, help="wind probability per step (default 0)")
     p.add_argument("--seed", type=int, default=0, help="seed of trial 0; trial i uses seed + i (default 0)")
     p.add_argument("--out", type=Path, default=Path("demos.mcap"), help="MCAP file to write (default demos.mcap)")
-    p.add_argument("--decoder", type=Path, help="route every key through this decoder model (needs --bonn)")
-    p.add_argument("--bonn", type=Path, help="Bonn EEG folder for --decoder (default: $EIRL_BONN_DIR)")
+    p.add_argument("--decoder", type=Path, help="route every key through this decoder model, on its held-out EEG ('shipped': the one shipped with eirl)")
+    p.add_argument("--bonn", type=Path, help="read --decoder's held-out recordings from this Bonn folder (default: $EIRL_BONN_DIR, else the pool shipped with eirl)")
     p.add_argument("--votes", type=int, default=1,
                    help="with --decoder: EEG windows decoded per key, the plurality class executed (default 1)")  # fmt: skip
     p.add_argument("--operator", default="human", help="operator name stored with each trial (default human)")
@@ -397,10 +367,14 @@ def _channel(args: argparse.Namespace) -> Channel:
             raise RecordError("--bonn is only used with --decoder")
         return Channel()
     bonn = args.bonn or (Path(os.environ["EIRL_BONN_DIR"]) if os.environ.get("EIRL_BONN_DIR") else None)
-    if bonn is None:
-        raise RecordError("--decoder needs the Bonn EEG windows: give --bonn DIR or set EIRL_BONN_DIR")
-    decoder = eirl.Decoder.load(args.decoder)
-    windows, labels = _bonn_windows(decoder, bonn)
+    path = eeg.shipped_decoder_path() if str(args.decoder) == "shipped" else args.decoder
+    decoder = eirl.Decoder.load(path)
+    try:
+        # The decoder's held-out recordings: packaged with eirl for the shipped decoder, else
+        # read from the Bonn folder.
+        windows, labels, _ = eeg.load_pool(decoder, bonn).windows(decoder.window)
+    except (eeg.PoolError, eeg.BonnError) as e:
+        raise RecordError(f"--decoder {args.decoder}: {e}") from None
     return Channel(decoder, windows, labels, seed=args.seed, votes=args.votes)
 
 

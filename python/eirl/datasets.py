@@ -1,0 +1,170 @@
+"""Fetchers for the public data EIRL works with.
+
+>>> from eirl import datasets
+>>> root = datasets.bonn()  # doctest: +SKIP
+>>> sorted(p.name for p in root.iterdir())  # doctest: +SKIP
+['F', 'N', 'O', 'S', 'Z']
+
+:func:`bonn` downloads the Bonn epilepsy EEG dataset (Andrzejak et al., Phys. Rev. E 64, 061907,
+2001; CC BY 4.0; five zip archives, about 3 MB) from the University of Bonn with ``pooch``, unpacks
+it into ``Z/ O/ N/ F/ S/`` and checks every one of the 500 recordings against the MD5 checksums
+shipped with EIRL (``eirl/data/bonn-md5sums.txt``, the checksums of the files EIRL's decoder was
+trained and tested on). The folder it returns is what ``--data``, ``--bonn`` and
+``EIRL_BONN_DIR`` take. A folder that already holds the verified files is returned without a
+download.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from . import eeg
+
+#: Where each set's archive is published (the University of Bonn's download page,
+#: https://www.ukbonn.de/epileptologie/arbeitsgruppen/ag-lehnertz-neurophysik/downloads/).
+BONN_ARCHIVES = {
+    "Z": "https://www.ukbonn.de/site/assets/files/21874/z.zip",
+    "O": "https://www.ukbonn.de/site/assets/files/21872/o.zip",
+    "N": "https://www.ukbonn.de/site/assets/files/21871/n.zip",
+    "F": "https://www.ukbonn.de/site/assets/files/21870/f.zip",
+    "S": "https://www.ukbonn.de/site/assets/files/21875/s.zip",
+}
+MD5SUMS = eeg.DATA_DIR / "bonn-md5sums.txt"
+
+
+class DatasetError(OSError):
+    """A download that failed, or files that do not match their checksums."""
+
+
+def _manifest() -> dict[str, str]:
+    """``"Z/Z001.txt"`` -> its MD5."""
+    out = {}
+    for line in MD5SUMS.read_text().splitlines():
+        digest, name = line.split()
+        out[name] = digest
+    return out
+
+
+def _md5(path: Path) -> str:
+    return hashlib.md5(path.read_bytes()).hexdigest()
+
+
+def _find(root: Path, name: str) -> Path | None:
+    """``Z/Z001.txt`` under ``root``: the name as published first, then with the other case of
+    extension (some published files end in ``.TXT``)."""
+    for p in (root / name, root / Path(name).with_suffix(".txt"), root / Path(name).with_suffix(".TXT")):
+        if p.is_file():
+            return p
+    return None
+
+
+def verify_bonn(root: str | Path) -> list[str]:
+    """The recordings under ``root`` that are missing or differ from the shipped checksums."""
+    root = Path(root)
+    bad = []
+    for name, digest in _manifest().items():
+        p = _find(root, name)
+        if p is None or _md5(p) != digest:
+            bad.append(name)
+    return bad
+
+
+def _file_downloader(url: str, output_file: Any, _pooch: Any = None) -> None:
+    """pooch downloader for ``file://`` URLs (a local mirror, and the tests)."""
+    from urllib.parse import urlparse
+    from urllib.request import url2pathname
+
+    source = Path(url2pathname(urlparse(url).path))
+    if not source.is_file():
+        raise DatasetError(f"{url}: no such file")
+    if hasattr(output_file, "write"):
+        output_file.write(source.read_bytes())
+    else:
+        shutil.copyfile(source, output_file)
+
+
+def bonn(
+    path: str | Path | None = None,
+    *,
+    urls: dict[str, str] | None = None,
+    progress: bool = True,
+    downloader: Callable[..., Any] | None = None,
+) -> Path:
+    """The Bonn EEG dataset in ``path`` (default: ``$EIRL_BONN_DIR``, else pooch's cache folder
+    for eirl), downloaded and verified if it is not there yet; returns the folder.
+
+    ``urls`` maps each folder (``Z O N F S``) to its archive (a mirror, or ``file://`` URLs);
+    raises :class:`DatasetError` when a download fails or a file does not match its checksum
+    (nothing is left in ``path`` then but the files that were already verified).
+    """
+    try:
+        import pooch
+    except ImportError as e:  # pragma: no cover - pooch is a dependency of the wheel
+        raise DatasetError("eirl.datasets needs pooch: pip install pooch") from e
+    if path is None:
+        path = os.environ.get("EIRL_BONN_DIR") or pooch.os_cache("eirl") / "bonn"
+    root = Path(path)
+    if root.is_dir() and not verify_bonn(root):
+        return root
+    urls = dict(BONN_ARCHIVES, **(urls or {}))
+    manifest = _manifest()
+    root.mkdir(parents=True, exist_ok=True)
+    for folder, url in urls.items():
+        wanted = [n for n in manifest if n.startswith(folder + "/")]
+        missing = [n for n in wanted if (p := _find(root, n)) is None or _md5(p) != manifest[n]]
+        if not missing:
+            continue
+        with tempfile.TemporaryDirectory(dir=root, prefix=f".{folder}-") as tmp:
+            get = downloader or (_file_downloader if url.startswith("file:") else pooch.HTTPDownloader(progressbar=progress))
+            try:
+                archive = pooch.retrieve(url, known_hash=None, fname=f"{folder}.zip", path=tmp, downloader=get)
+            except Exception as e:  # pooch raises requests' errors, OSError, ValueError …
+                raise DatasetError(f"downloading the Bonn set {folder} from {url} failed: {e}") from e
+            try:
+                files = pooch.Unzip(extract_dir=os.path.join(tmp, "x"))(archive, "download", None)
+            except Exception as e:
+                raise DatasetError(f"the Bonn archive {url} is not a readable zip file: {e}") from e
+            by_name = {Path(f).name.upper(): Path(f) for f in files}
+            staged = []
+            for name in wanted:
+                src = by_name.get(Path(name).name.upper())
+                if src is None:
+                    raise DatasetError(f"the Bonn archive {url} has no {Path(name).name}")
+                if _md5(src) != manifest[name]:
+                    raise DatasetError(
+                        f"{Path(name).name} from {url} does not match its checksum: the archive differs from "
+                        "the published dataset (a changed or corrupt download); try again or use a mirror"
+                    )
+                staged.append((src, root / name))
+            (root / folder).mkdir(exist_ok=True)
+            for src, dst in staged:
+                os.replace(src, dst)
+    bad = verify_bonn(root)
+    if bad:
+        raise DatasetError(f"{len(bad)} Bonn recordings under {root} are missing or corrupt, e.g. {bad[0]}")
+    return root
+
+
+def add_parser(sub: Any) -> None:
+    """Registers ``eirl fetch-bonn``."""
+    p = sub.add_parser(
+        "fetch-bonn",
+        help="download and verify the Bonn EEG dataset; prints its folder",
+        description="Downloads the Bonn EEG dataset (Andrzejak et al. 2001, CC BY 4.0) from the University of "
+        "Bonn, checks every recording against the checksums shipped with eirl and prints the folder, for "
+        "--data, --bonn or EIRL_BONN_DIR. A folder that already holds the verified files is not downloaded again.",
+    )
+    p.add_argument("--path", type=Path, help="where to put it (default: $EIRL_BONN_DIR, else pooch's cache for eirl)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_run)
+
+
+def _run(args: Any) -> int:
+    print(bonn(args.path, progress=not args.quiet))
+    return 0
