@@ -1,18 +1,15 @@
 """``eirl demo``: the whole EIRL pipeline on the built-in 8x8 map, with embedded defaults.
 
-1. Command channel: with ``--bonn DIR`` (or ``EIRL_BONN_DIR``) the decoder channel — real EEG
-   windows (fold 0 of the segment protocol, the decoder's task) through the shipped decoder; otherwise the confusion channel
-   built from the shipped decoder's measured confusion matrix (and the perfect channel when no
-   decoder model is found). The output says which. Each command is decided by a plurality vote
-   over ``--votes`` (default 5) independently decoded windows of the intended class (ties: the
-   largest summed logit with the real decoder, else the earliest-decoded class). Why 5:
-   with one window the shipped decoder's cross-validation confusion matrix executes the intended
-   action 76.4 % of the time (per action 85.4, 87.4, 66.8, 65.9 %); with 5 windows the exact
-   plurality accuracy is 89.6 % (98.5, 98.6, 81.5, 79.8 %; 3 windows: 85.2 %, 7: 92.1 %), so a
-   14-command shortest path survives far more often (5 votes: 7 of 50 trajectories qualify
-   strictly for seeds 1 and 2; for seed 0 wind pushes 36 of 50 and only one does, and the
-   relaxed set is used, as the report says). results.json records the measured accuracy of each
-   run, per action too.
+1. Command channel: the decoder channel — real EEG through the decoder shipped with eirl: each
+   intended action picks a window of the decoder's held-out recordings (the 80 recordings it never
+   trained on, shipped with eirl; ``--bonn DIR`` or ``EIRL_BONN_DIR`` reads the same recordings
+   from a Bonn folder) of the class mapped to the action, and the decoded class's action is
+   executed. ``--channel confusion`` samples the executed action from the decoder's measured
+   cross-validation confusion matrix instead (also the fallback for a decoder without stored
+   held-out recordings), ``--channel perfect`` executes every intended action. The output says
+   which. Each command is decided by a plurality vote over ``--votes`` (default 5) decoded
+   windows of the intended class (ties: the largest summed logit). results.json records the
+   expected and the measured per-command accuracy of each run, per action too.
    ``--votes 1`` is the paper.
 2. Simulated operators (5 operators x 10 trials, the paper's protocol: 6 trials with wind, then
    4 with wind on with probability 0.5), or a demonstration set given with ``--demos FILE``.
