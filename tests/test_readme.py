@@ -87,7 +87,8 @@ def test_readme_shell_block_runs(index: int, tmp_path: Path) -> None:
     script = [line for line in lines if not line.startswith("make ")]
     if not script:
         return
-    if "/path/to/bonn" in block:
+    eeg_block = "/path/to/bonn" in block or "fetch-bonn" in block
+    if eeg_block:
         bonn = bonn_dir()
         if bonn is None:
             pytest.skip("the Bonn EEG data is not at EIRL_BONN_DIR or ../shared/data/bonn")
@@ -101,6 +102,9 @@ def test_readme_shell_block_runs(index: int, tmp_path: Path) -> None:
     script = [line + SMOKE if line.startswith("eirl train-decoder") else line for line in script]
     env = dict(os.environ)
     env.pop("EIRL_BONN_DIR", None)
+    if "fetch-bonn" in block:
+        # `eirl fetch-bonn` finds the verified local copy there and downloads nothing.
+        env["EIRL_BONN_DIR"] = str(bonn_dir())
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
     env["MPLBACKEND"] = "Agg"
     r = subprocess.run(
