@@ -48,3 +48,13 @@ def test_the_confirmation_readme_quotes_both_splits() -> None:
     # The top-level README reports the confirmation run as the headline decoder accuracy.
     top = (ROOT / "README.md").read_text()
     assert re.search(rf"{re.escape(pct(seg))} ± {re.escape(pct(seg, 'accuracy_std'))} %", top)
+
+
+def test_readme_table1_is_the_rendering_of_the_committed_runs() -> None:
+    from eirl.train.tables import load, table1
+
+    top = (ROOT / "README.md").read_text()
+    match = re.search(r"<!-- table1: [^\n]*-->\n(.*?)<!-- /table1 -->", top, flags=re.S)
+    assert match, "README.md has no Table 1 block"
+    expected = table1(load(sorted((ROOT / "models").glob("*/metrics.json"))))
+    assert match.group(1) == expected, "README Table 1 is stale: paste `python -m eirl.train.tables models/*/metrics.json`"
