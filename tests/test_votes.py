@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 import eirl
-from eirl import demo
 from eirl.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -34,9 +33,9 @@ def brute_plurality(row: np.ndarray, target: int, votes: int) -> float:
     return total
 
 
-def test_demo_plurality_accuracy_matches_brute_force() -> None:
+def test_vote_accuracy_matches_brute_force() -> None:
     for votes in (1, 2, 3, 4, 5):
-        got = demo.plurality_accuracy(M, votes)
+        got = eirl.vote_accuracy(M, votes).per_action
         want = [brute_plurality(M[a], a, votes) for a in range(4)]
         assert np.allclose(got, want, atol=1e-12)
 
@@ -68,7 +67,7 @@ def test_measured_accuracy_matches_the_exact_probability() -> None:
         for st in demos.steps(t):
             seen[st["intended"]] += 1
             hits[st["intended"]] += st["a"] == st["intended"]
-    exact = demo.plurality_accuracy(M, 3)
+    exact = eirl.vote_accuracy(M, 3).per_action
     for a in range(4):
         if seen[a] >= 200:
             se = np.sqrt(exact[a] * (1 - exact[a]) / seen[a])
@@ -130,3 +129,101 @@ def test_record_channel_votes(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delattr(eirl, "DecoderChannel", raising=False)
     with pytest.raises(RecordError, match="--votes 3"):
         Channel(decoder, windows, labels, seed=3, votes=3)
+
+
+def _recordings(decoder: eirl.Decoder) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(3)
+    recs = np.round(np.cumsum(rng.normal(0, 20, size=(8, 256 + 64 * 6)), axis=1)).astype(np.float32)
+    return recs, np.arange(8) % decoder.classes, np.arange(8) + 40
+
+
+def test_recording_channel_votes_over_consecutive_windows() -> None:
+    """Each command's window id names a recording of the intended class and a start on the hop
+    grid; the channel's exact accuracy equals this test's own enumeration with predict_batch."""
+    decoder = eirl.Decoder.load(FIXTURE_MODEL)
+    recs, labels, ids = _recordings(decoder)
+    k, hop = 3, 64
+    ch = eirl.DecoderChannel.from_recordings(decoder, recs, labels, ids, seed=2, votes=k)
+    assert (ch.votes, ch.vote_mode, ch.hop, len(ch)) == (k, "consecutive", 64, 8)
+    for i in range(50):
+        a = i % 4
+        executed, window, decoded = ch.send(a)
+        rec, t = eirl.DecoderChannel.window_of(window)
+        r = int(np.flatnonzero(ids == rec)[0])
+        assert decoder.action(int(labels[r])) == a and t % hop == 0 and t + 256 + (k - 1) * hop <= recs.shape[1]
+        assert executed == decoder.action(decoded)
+    # Reference: every start of every recording, plurality of its k windows (ties by summed logits).
+    starts = (recs.shape[1] - 256 - (k - 1) * hop) // hop + 1
+    want = np.zeros(4)
+    for a in range(4):
+        mine = [r for r in range(8) if decoder.action(int(labels[r])) == a]
+        for r in mine:
+            wins = np.stack([recs[r, j * hop : j * hop + 256] for j in range(starts + k - 1)])
+            cls, logits = decoder.predict_batch(wins), decoder.logits(wins)
+            right = 0
+            for t in range(starts):
+                c, lg = cls[t : t + k], logits[t : t + k].astype(np.float64).sum(axis=0)
+                counts = np.bincount(c, minlength=decoder.classes)
+                tied = [x for x in dict.fromkeys(c.tolist()) if counts[x] == counts.max()]
+                winner = tied[0]
+                for x in tied[1:]:
+                    if lg[x] > lg[winner]:
+                        winner = x
+                right += decoder.action(winner) == a
+            want[a] += right / starts / len(mine)
+    acc = ch.accuracy()
+    assert acc.exact and acc.vote_mode == "consecutive" and acc.votes == k
+    assert np.allclose(acc.per_action, want, atol=1e-12) and acc.overall == pytest.approx(want.mean(), abs=1e-12)
+    # The simulator runs the channel and records the windows.
+    world = eirl.GridWorld(eirl.GridMap.builtin("8x8"))
+    demos = eirl.simulate_operators(world, operators=1, trials=2, channel=ch, seed=1)
+    steps = [st for t in range(len(demos)) for st in demos.steps(t)]
+    assert steps and all(eirl.DecoderChannel.window_of(st["window"])[0] in ids for st in steps)
+
+
+def test_recording_channel_independent_accuracy_bounds_and_pooled_confusion() -> None:
+    decoder = eirl.Decoder.load(FIXTURE_MODEL)
+    recs, labels, ids = _recordings(decoder)
+    ch = eirl.DecoderChannel.from_recordings(decoder, [r for r in recs], labels, ids, votes=3, vote_mode="independent")
+    pooled = np.array(ch.pooled_confusion())
+    assert pooled.shape == (4, decoder.classes) and np.allclose(pooled.sum(axis=1), 1)
+    acc = ch.accuracy()
+    # Independent votes from the pooled confusion: every sequence of 3 picks, ties split evenly.
+    for a in range(4):
+        split = 0.0
+        for seq in product(range(decoder.classes), repeat=3):
+            counts = np.bincount(seq, minlength=decoder.classes)
+            tied = np.flatnonzero(counts == counts.max())
+            split += float(np.prod(pooled[a, list(seq)])) * np.mean([decoder.action(int(c)) == a for c in tied])
+        assert acc.per_action[a] == pytest.approx(split, abs=1e-12)
+        assert acc.lower[a] - 1e-12 <= acc.per_action[a] <= acc.upper[a] + 1e-12
+    one = ch.accuracy(1)
+    assert one.exact and np.allclose(one.per_action, [pooled[a, a] for a in range(4)], atol=1e-12)
+
+
+def test_recording_channel_bad_input() -> None:
+    decoder = eirl.Decoder.load(FIXTURE_MODEL)
+    recs, labels, ids = _recordings(decoder)
+    make = eirl.DecoderChannel.from_recordings
+    with pytest.raises(eirl.InvalidInputError, match="hop 0"):
+        make(decoder, recs, labels, ids, hop=0)
+    with pytest.raises(eirl.InvalidInputError, match="vote mode"):
+        make(decoder, recs, labels, ids, vote_mode="majority")
+    with pytest.raises(eirl.InvalidInputError, match="labels"):
+        make(decoder, recs, labels[:-1], ids)
+    with pytest.raises(eirl.InvalidInputError, match="ids"):
+        make(decoder, recs, labels, ids[:3])
+    with pytest.raises(eirl.InvalidInputError, match="action 3"):
+        make(decoder, recs, np.where(labels == 3, 0, labels), ids)
+    with pytest.raises(eirl.WindowError, match="fewer than"):
+        make(decoder, [recs[0][:200], *recs[1:]], labels, ids)
+    nan = recs.copy()
+    nan[4, 17] = np.inf
+    with pytest.raises(eirl.WindowError, match="sample 17"):
+        make(decoder, nan, labels, ids)
+    with pytest.raises(eirl.InvalidInputError, match="consecutive windows"):
+        make(decoder, recs, labels, ids, votes=50)
+    with pytest.raises(eirl.InvalidInputError, match="negative"):
+        make(decoder, recs, labels, -ids)
+    with pytest.raises(eirl.InvalidInputError, match="2-D float array"):
+        make(decoder, "not samples", labels, ids)

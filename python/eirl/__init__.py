@@ -3,6 +3,8 @@
 The engines are Rust (the ``eirl._eirl`` extension); this package re-exports them.
 """
 
+from typing import Any as _Any
+
 from ._eirl import (
     ApprenticeshipResult,
     Decoder,
@@ -25,6 +27,7 @@ from ._eirl import (
     SolverError,
     TooLargeError,
     ValueIterationResult,
+    VoteAccuracy,
     WindowError,
     __version__,
     apprenticeship,
@@ -37,12 +40,12 @@ from ._eirl import (
     evaluate,
     expert_set,
     default_features,
+    eirl_plan,
     feature_expectations,
     graph_conv,
     mce_irl,
     one_hot_features,
     path_risk,
-    q_learning,
     rollout,
     rollout_demonstrations,
     select_demonstrations,
@@ -50,8 +53,10 @@ from ._eirl import (
     simulate_operators,
     soft_value_iteration,
     state_occupancy,
+    vote_accuracy,
     wnfg,
 )
+from ._eirl import q_learning as _q_learning
 
 __all__ = [
     "ApprenticeshipResult",
@@ -75,6 +80,7 @@ __all__ = [
     "SolverError",
     "TooLargeError",
     "ValueIterationResult",
+    "VoteAccuracy",
     "WindowError",
     "__version__",
     "apprenticeship",
@@ -87,6 +93,7 @@ __all__ = [
     "evaluate",
     "expert_set",
     "default_features",
+    "eirl_plan",
     "feature_expectations",
     "graph_conv",
     "mce_irl",
@@ -100,10 +107,37 @@ __all__ = [
     "simulate_operators",
     "soft_value_iteration",
     "state_occupancy",
+    "vote_accuracy",
     "wnfg",
     "transfer",
     "TransferResult",
 ]
+
+
+
+def q_learning(
+    world: GridWorld,
+    episodes: int = 60_000,
+    alpha: float = 0.1,
+    gamma: float = 0.9,
+    epsilon: float = 0.1,
+    seed: int = 0,
+    state_reward: _Any = None,
+    epsilon_end: float | None = None,
+    epsilon_decay: str | None = None,
+    max_steps: int | None = None,
+    guide: Demonstrations | None = None,
+    lam: float = 0.5,
+) -> QLearningResult:
+    """Tabular Q-learning (``eirl._eirl.q_learning``: alpha, gamma, epsilon-greedy from the start
+    state, seeded). With ``guide`` (``Demonstrations``) it is the EIRL planner ``eirl_plan`` with
+    expert dependency ``lam``; without, ``lam`` is unused."""
+    args = dict(episodes=episodes, alpha=alpha, gamma=gamma, epsilon=epsilon, seed=seed, epsilon_end=epsilon_end,
+                epsilon_decay=epsilon_decay, max_steps=max_steps, state_reward=state_reward)  # fmt: skip
+    if guide is None:
+        return _q_learning(world, **args)
+    return eirl_plan(world, guide, lam=lam, **args)
+
 
 # The transfer benchmark (Python front end on ``eirl_irl::transfer``); imported last because it
 # uses the names above.

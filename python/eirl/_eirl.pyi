@@ -176,8 +176,6 @@ def q_learning(
     epsilon_end: float | None = None,
     epsilon_decay: str | None = None,
     max_steps: int | None = None,
-    guide: Demonstrations | None = None,
-    lam: float = 0.5,
 ) -> QLearningResult: ...
 @final
 class Evaluation:
@@ -252,6 +250,26 @@ def simulate_operators(
     class_map: list[int] | None = None,
     votes: int | None = None,
 ) -> Demonstrations: ...
+def rollout_demonstrations(
+    world: GridWorld, policy: list[int] | npt.NDArray[np.int64], seeds: list[int], operator: str = "policy"
+) -> Demonstrations: ...
+def select_demonstrations(demos: Demonstrations, indices: list[int]) -> Demonstrations: ...
+def eirl_plan(
+    world: GridWorld,
+    demos: Demonstrations,
+    lam: float = 0.5,
+    w: npt.ArrayLike | None = None,
+    features: npt.ArrayLike | None = None,
+    state_reward: npt.ArrayLike | None = None,
+    episodes: int = 60000,
+    alpha: float = 0.1,
+    gamma: float = 0.9,
+    epsilon: float = 0.1,
+    seed: int = 0,
+    epsilon_end: float | None = None,
+    epsilon_decay: str | None = None,
+    max_steps: int | None = None,
+) -> QLearningResult: ...
 def expert_set(
     world: GridWorld, demos: Demonstrations, min_qualified: int = 3
 ) -> tuple[Demonstrations, str, int, GridWorld]: ...
@@ -409,11 +427,11 @@ def wnfg(
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int32], npt.NDArray[np.float32]]: ...
 def graph_conv(window: npt.ArrayLike, theta: npt.ArrayLike, n: int = 10, domain: str = "time") -> npt.NDArray[np.float32]: ...
 
-# ---- pipeline.rs -----------------------------------------------------------------------------
+# ---- channel.rs ------------------------------------------------------------------------------
 
 @final
 class DecoderChannel:
-    """A command channel through the real EEG decoder (held-out windows, seeded picks)."""
+    """A command channel through the real EEG decoder (held-out windows or recordings, seeded picks)."""
 
     def __new__(
         cls,
@@ -424,19 +442,54 @@ class DecoderChannel:
         ids: npt.ArrayLike | None = None,
         votes: int = 1,
     ) -> DecoderChannel: ...
+    @staticmethod
+    def from_recordings(
+        decoder: Decoder,
+        recordings: npt.ArrayLike | list[npt.ArrayLike],
+        labels: npt.ArrayLike,
+        ids: npt.ArrayLike,
+        seed: int = 0,
+        votes: int = 1,
+        hop: int = 64,
+        vote_mode: str = "consecutive",
+    ) -> DecoderChannel: ...
+    @staticmethod
+    def window_of(window: int) -> tuple[int, int]: ...
     def send(self, intended: int) -> tuple[int, int, int]: ...
+    def accuracy(self, votes: int | None = None) -> VoteAccuracy: ...
+    def pooled_confusion(self) -> list[list[float]]: ...
     def __len__(self) -> int: ...
     @property
     def seed(self) -> int: ...
     @property
     def votes(self) -> int: ...
     @property
+    def vote_mode(self) -> str: ...
+    @property
+    def hop(self) -> int | None: ...
+    @property
     def windows_per_action(self) -> list[int]: ...
 
-def rollout_demonstrations(
-    world: GridWorld, policy: list[int] | npt.NDArray[np.int64], seeds: list[int], operator: str = "policy"
-) -> Demonstrations: ...
-def select_demonstrations(demos: Demonstrations, indices: list[int]) -> Demonstrations: ...
+@final
+class VoteAccuracy:
+    """A channel's command accuracy per intended action and overall, with bounds for logit ties."""
+
+    @property
+    def votes(self) -> int: ...
+    @property
+    def vote_mode(self) -> str: ...
+    @property
+    def per_action(self) -> list[float]: ...
+    @property
+    def lower(self) -> list[float]: ...
+    @property
+    def upper(self) -> list[float]: ...
+    @property
+    def overall(self) -> float: ...
+    @property
+    def exact(self) -> bool: ...
+
+def vote_accuracy(matrix: npt.ArrayLike, votes: int = 1, class_map: list[int] | None = None) -> VoteAccuracy: ...
 
 # ---- transfer.rs -----------------------------------------------------------------------------
 

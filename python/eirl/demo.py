@@ -163,40 +163,6 @@ def row_stochastic(counts: np.ndarray) -> np.ndarray:
     return np.where(sums > 0, m / np.maximum(sums, 1e-300), eye)
 
 
-def plurality_accuracy(rows: np.ndarray, votes: int) -> list[float]:
-    """Exact per-action accuracy of a ``votes``-window plurality command: ``rows[a]`` is the
-    decoded-class distribution of one window of intended action ``a`` (classes = actions), ties
-    broken by the earliest-decoded tied class (each tied class equally likely, by symmetry).
-    Enumerates the multisets of ``votes`` classes (multinomial probabilities)."""
-    from itertools import combinations_with_replacement
-    from math import factorial
-
-    c = rows.shape[1]
-    out = []
-    for a in range(rows.shape[0]):
-        total = 0.0
-        for combo in combinations_with_replacement(range(c), votes):
-            n = np.bincount(combo, minlength=c)
-            ways = factorial(votes) / np.prod([factorial(int(k)) for k in n])
-            p = ways * float(np.prod(rows[a] ** n))
-            tied = np.flatnonzero(n == n.max())
-            total += p * float(a in tied) / len(tied)
-        out.append(total)
-    return out
-
-
-def action_rows(matrix: np.ndarray, class_to_action: list[int]) -> np.ndarray:
-    """Per intended action: the distribution of the executed action of one window, from a
-    class confusion matrix (row: the first class mapped to the action, as the confusion channel)."""
-    m = np.asarray(matrix, dtype=np.float64)
-    rows = np.zeros((4, 4))
-    for a in range(4):
-        row = m[class_to_action.index(a)]
-        for j, p in enumerate(row):
-            rows[a, class_to_action[j]] += p / max(row.sum(), 1e-300)
-    return rows
-
-
 def build_channel(
     kind: str, bonn: Path | None, decoder_path: Path | None, seed: int, log: Progress, votes: int = 1
 ) -> tuple[Any, dict[str, Any]]:
@@ -236,7 +202,8 @@ def build_channel(
             note="no EEG data given: the confusion channel samples each executed action from the shipped "
             "decoder's measured cross-validation confusion matrix",
         )
-        expected_accuracy(info, action_rows(matrix, decoder.class_to_action), votes)
+        cta = decoder.class_to_action
+        expected_accuracy(info, eirl.vote_accuracy(matrix, 1, cta), eirl.vote_accuracy(matrix, votes, cta))
         return matrix, info
     if bonn is None:
         raise FileNotFoundError("the decoder channel needs the Bonn EEG folder: give --bonn DIR or set EIRL_BONN_DIR")
@@ -275,14 +242,10 @@ def build_channel(
         pool_confusion=confusion.tolist(),
         note=note,
     )
-    # A window of action a is drawn uniformly among the pool windows of classes mapped to a.
-    cta = decoder.class_to_action
-    pooled = np.zeros((4, 4))
-    for t in range(c):
-        for j in range(c):
-            pooled[cta[t], cta[j]] += confusion[t, j]
-    pooled /= np.maximum(pooled.sum(axis=1, keepdims=True), 1)
-    expected_accuracy(info, pooled, votes, tie_note="ties go to the largest summed logit; computed with earliest-decoded ties")
+    # The exact accuracy in Rust (eirl_irl's DecoderChannel::accuracy): pooled confusion of the
+    # picks, multinomial plurality rule, ties split evenly (the channel breaks them by logits).
+    expected_accuracy(info, channel.accuracy(1), channel.accuracy(votes),
+                      tie_note="ties go to the largest summed logit; computed with ties split evenly")  # fmt: skip
     return channel, info
 
 
@@ -299,16 +262,18 @@ def pool_seen_note(metrics: dict[str, Any], pool_recordings: np.ndarray, trained
             f"({trained_on or 'its training set is not recorded'}), so they are not unseen by it")  # fmt: skip
 
 
-def expected_accuracy(info: dict[str, Any], rows: np.ndarray, votes: int, tie_note: str | None = None) -> None:
-    """Records the exact per-command accuracy (executed == intended) with one window and with
-    ``votes`` windows per command, per action and averaged over the four actions."""
-    one, k = plurality_accuracy(rows, 1), plurality_accuracy(rows, votes)
+def expected_accuracy(
+    info: dict[str, Any], one: eirl.VoteAccuracy, k: eirl.VoteAccuracy, tie_note: str | None = None
+) -> None:
+    """Records the per-command accuracy (executed == intended) with one window and with ``k.votes``
+    windows per command, per action and averaged over the four actions (computed in Rust:
+    ``DecoderChannel.accuracy`` / ``eirl.vote_accuracy``)."""
     info["expected_accuracy"] = {
-        "votes": votes,
-        "per_action": k,
-        "mean": float(np.mean(k)),
-        "one_window_per_action": one,
-        "one_window_mean": float(np.mean(one)),
+        "votes": k.votes,
+        "per_action": k.per_action,
+        "mean": k.overall,
+        "one_window_per_action": one.per_action,
+        "one_window_mean": one.overall,
     }
     if tie_note:
         info["expected_accuracy"]["note"] = tie_note

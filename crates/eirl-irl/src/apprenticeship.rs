@@ -59,6 +59,15 @@ pub enum InnerSolver {
     QLearning(QParams),
 }
 
+impl InnerSolver {
+    /// The inner Q-learning solver of `episodes` episodes, seeded: [`QParams::default`]'s
+    /// α = 0.1 and fixed ε = 0.1 (the exploration rate of method.md §10's Q-learning; `γ` is
+    /// the apprenticeship's).
+    pub fn q_learning(episodes: usize, seed: u64) -> Self {
+        Self::QLearning(QParams { episodes, seed, ..QParams::default() })
+    }
+}
+
 /// Hyperparameters of [`apprenticeship`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ApprenticeshipParams {

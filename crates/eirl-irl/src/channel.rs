@@ -1,7 +1,11 @@
 //! Command channels (method.md §8): how an operator's intended action becomes the executed one.
 //!
-//! The trait is object-safe and knows nothing of EEG: the decoder work implements it with real
-//! windows and the real decoder behind the same interface.
+//! The trait is object-safe and knows nothing of EEG. With the cargo feature `decoder`,
+//! [`decoder`] implements it with real EEG windows or recordings through the real decoder
+//! (`eirl-graph`): the only edge `eirl-irl → eirl-graph`.
+
+#[cfg(feature = "decoder")]
+pub mod decoder;
 
 use crate::error::{Error, Result};
 use rand::Rng;
@@ -127,6 +131,23 @@ impl ConfusionChannel {
             }
         }
         Ok(Self { classes, cumulative, class_to_action: map, action_to_class })
+    }
+
+    /// The exact command accuracy of this channel wrapped in [`Voting`](crate::Voting) with
+    /// `votes` windows: one window of intended action `a` is decoded as class `j` with probability
+    /// `C[c, j]` (`c` the first class of `a`), and ties go to the earliest-decoded class, so
+    /// [`plurality_accuracy`](crate::plurality_accuracy) is exact here.
+    ///
+    /// # Errors
+    /// As [`plurality_accuracy`](crate::plurality_accuracy).
+    pub fn accuracy(&self, votes: usize) -> Result<crate::VoteAccuracy> {
+        let n = self.classes;
+        let mut rows = Vec::with_capacity(4 * n);
+        for &c in &self.action_to_class {
+            let cum = &self.cumulative[c * n..(c + 1) * n];
+            rows.extend((0..n).map(|j| cum[j] - if j == 0 { 0.0 } else { cum[j - 1] }));
+        }
+        crate::plurality_accuracy(&rows, n, &self.class_to_action, votes, true)
     }
 }
 

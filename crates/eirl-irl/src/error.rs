@@ -116,6 +116,14 @@ pub enum Error {
         /// What was wrong.
         why: String,
     },
+    /// An EEG window or recording the decoder cannot read (wrong length, a non-finite sample).
+    #[error("bad EEG {what}: {why}")]
+    BadWindow {
+        /// Which window or recording.
+        what: String,
+        /// What was wrong.
+        why: String,
+    },
     /// An optimisation whose objective, gradient or weights stopped being finite or bounded.
     #[error("the optimisation diverged at iteration {iteration}: {why}")]
     Diverged {

@@ -43,7 +43,7 @@
 #![deny(missing_docs)]
 
 mod apprenticeship;
-mod channel;
+pub mod channel;
 mod demonstrations;
 mod error;
 mod expectations;
@@ -64,6 +64,8 @@ pub use apprenticeship::{
     ApprenticeshipParams, ApprenticeshipReport, InnerSolver, Method, PooledMap, Status, apprenticeship,
     apprenticeship_pooled,
 };
+#[cfg(feature = "decoder")]
+pub use channel::decoder::{DecoderChannel, DecoderPool};
 pub use channel::{Command, CommandChannel, ConfusionChannel, PerfectChannel};
 pub use demonstrations::{DemoStep, Demonstrations, Trajectory, TrajectoryMeta};
 pub use error::{Error, Result};
@@ -78,7 +80,7 @@ pub use mcap_io::{EPISODE_TOPIC, STEP_TOPIC, from_mcap_bytes, read_mcap, to_mcap
 pub use mce::{MCE_MAX_WEIGHT, MceIterate, MceParams, MceReport, MceStatus, mce_irl};
 pub use mixture::{Mixture, nearest_mixture};
 pub use operators::{OperatorModel, OperatorReward, ProtocolParams, simulate_operators};
-pub use planner::{ExpertGuide, eirl_plan};
+pub use planner::{ExpertGuide, eirl_plan, guided_q_learning};
 pub use reward_metrics::{epic, evd, policy_value};
 pub use transfer::{Horizon, expand_map_spec, load_map_spec};
-pub use voting::Voting;
+pub use voting::{MAX_ACCURACY_TERMS, VoteAccuracy, VoteMode, Voting, plurality_accuracy};

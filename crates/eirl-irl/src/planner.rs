@@ -67,7 +67,23 @@ pub fn eirl_plan(
 ) -> Result<QLearning> {
     features.check_map(world.map())?;
     let reward = features.state_reward(w)?;
+    guided_q_learning(world, Reward::PerState(&reward), demos, lambda, params)
+}
+
+/// [`eirl_plan`] on any reward: Q-learning on `reward` (the world's schedule or a per-state
+/// reward), guided by the demonstrations with dependency `λ` ([`ExpertGuide`]).
+///
+/// # Errors
+/// [`Error::InvalidTrajectory`] for demonstrations the world cannot produce;
+/// [`Error::InvalidParameter`] for `λ`; errors of Q-learning.
+pub fn guided_q_learning(
+    world: &GridWorld,
+    reward: Reward<'_>,
+    demos: &Demonstrations,
+    lambda: f64,
+    params: &QParams,
+) -> Result<QLearning> {
     demos.validate_as_recorded(world)?;
     let mut guide = ExpertGuide::new(demos, world.n_states(), lambda)?;
-    Ok(q_learning(world, Reward::PerState(&reward), params, Some(&mut guide))?)
+    Ok(q_learning(world, reward, params, Some(&mut guide))?)
 }

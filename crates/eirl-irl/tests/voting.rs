@@ -131,3 +131,77 @@ fn ties_go_to_the_largest_summed_logit_else_the_earliest() {
     let mut ch = Voting::new(Scripted { classes: vec![0, 1, 1, 0], logits: vec![], i: 0 }, 4).unwrap();
     assert_eq!(ch.send(0, &mut rng).unwrap().executed, 0);
 }
+
+#[test]
+fn confusion_accuracy_is_the_sequence_enumeration() {
+    // `ConfusionChannel::accuracy` (multinomial counts) against every sequence of draws
+    // (earliest-drawn ties), for 1..=5 votes.
+    let ch = ConfusionChannel::new(M.to_vec(), 4, None).unwrap();
+    for votes in 1..=5 {
+        let acc = ch.accuracy(votes).unwrap();
+        assert!(acc.exact);
+        for a in 0..4 {
+            let want = plurality_exact(&M[a * 4..(a + 1) * 4], a, votes);
+            assert!((acc.per_action[a] - want).abs() < 1e-12, "votes {votes} action {a}: {acc:?} vs {want}");
+            assert!(acc.lower[a] <= acc.per_action[a] + 1e-15 && acc.per_action[a] <= acc.upper[a] + 1e-15);
+        }
+        let mean = (0..4).map(|a| acc.per_action[a]).sum::<f64>() / 4.0;
+        assert!((acc.overall - mean).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn plurality_accuracy_with_two_classes_per_action_is_the_sequence_enumeration() {
+    // Five classes, classes 1 and 4 both move DOWN: a command is right when the winning class is
+    // either. Rows: class distributions per action (row of the first class of the action).
+    let rows: [f64; 20] = [
+        0.50, 0.10, 0.10, 0.10, 0.20, //
+        0.10, 0.40, 0.10, 0.10, 0.30, //
+        0.15, 0.15, 0.40, 0.15, 0.15, //
+        0.05, 0.25, 0.05, 0.60, 0.05,
+    ];
+    let map = [0u8, 1, 2, 3, 1];
+    for votes in 1..=5 {
+        let acc = eirl_irl::plurality_accuracy(&rows, 5, &map, votes, true).unwrap();
+        for a in 0..4 {
+            let row = &rows[a * 5..(a + 1) * 5];
+            let want: f64 =
+                (0..5).filter(|&c| usize::from(map[c]) == a).map(|c| plurality_exact(row, c, votes)).sum();
+            assert!(
+                (acc.per_action[a] - want).abs() < 1e-12,
+                "votes {votes} action {a}: {} vs {want}",
+                acc.per_action[a]
+            );
+        }
+        // Monte-Carlo of the channel itself (earliest ties), for one vote count.
+        if votes == 3 {
+            let m: Vec<f64> = (0..5)
+                .flat_map(|c| {
+                    // The channel's matrix: class c's row; classes 1 and 4 share DOWN's row.
+                    let a = usize::from(map[c]);
+                    rows[a * 5..(a + 1) * 5].to_vec()
+                })
+                .collect();
+            let mut ch =
+                Voting::new(ConfusionChannel::new(m, 5, Some(map.to_vec())).unwrap(), votes).unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(4);
+            let n = 40_000;
+            for a in 0..4u8 {
+                let right = (0..n).filter(|_| ch.send(a, &mut rng).unwrap().executed == a).count();
+                let p = acc.per_action[usize::from(a)];
+                let got = right as f64 / n as f64;
+                assert!(
+                    (got - p).abs() < 5.0 * (p * (1.0 - p) / n as f64).sqrt() + 1e-3,
+                    "{a}: {got} vs {p}"
+                );
+            }
+        }
+    }
+    assert!(eirl_irl::plurality_accuracy(&rows, 5, &map, 0, true).is_err());
+    assert!(eirl_irl::plurality_accuracy(&rows[..15], 5, &map, 3, true).is_err());
+    let mut bad = rows;
+    bad[0] = 0.9;
+    assert!(eirl_irl::plurality_accuracy(&bad, 5, &map, 3, true).is_err());
+    // Too many count vectors: a typed size error, not hours of enumeration.
+    assert!(eirl_irl::plurality_accuracy(&rows, 5, &map, 60_000, true).is_err());
+}

@@ -1,13 +1,17 @@
-//! The Python exception hierarchy.
+//! The Python exception hierarchy and every converter of a core crate's error to it.
 //!
-//! Declared once, in Python source below, so that bad-input classes can inherit from both
-//! `EirlError` and `ValueError`; the classes are created when the module is initialised and
-//! looked up by name when a Rust error is converted ([`err`]). Binding files map each Rust error
-//! variant to one of these names; none raises a bare `Exception` or lets a panic through.
+//! The hierarchy is declared once, in Python source below, so that bad-input classes can inherit
+//! from both `EirlError` and `ValueError`. Each class has a Rust type of the same name
+//! ([`InvalidInputError`], [`WindowError`], …) whose `new_err` raises it, so a binding names the
+//! class by type and a misspelt one does not compile; [`register`] fails the import if a type has
+//! no class in the hierarchy. The converters ([`gridworld_err`], [`rl_err`], [`irl_err`],
+//! [`graph_err`]) map each core error variant to one class; none raises a bare `Exception` or
+//! lets a panic through.
 
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyModule, PyType};
+use std::fmt::Display;
 
 /// The hierarchy. Add a class with one line; keep the docstrings short.
 const HIERARCHY: &std::ffi::CStr = cr#"
@@ -58,19 +62,127 @@ fn classes(py: Python<'_>) -> PyResult<&Bound<'_, PyModule>> {
         .map(|m| m.bind(py))
 }
 
-/// An exception of class `name` (one of [`HIERARCHY`]) with message `msg`.
-pub fn err(py: Python<'_>, name: &str, msg: impl std::fmt::Display) -> PyErr {
-    let msg = msg.to_string();
-    match classes(py).and_then(|m| m.getattr(name)).and_then(|c| c.cast_into::<PyType>().map_err(PyErr::from))
-    {
-        Ok(cls) => PyErr::from_type(cls, msg),
-        Err(e) => e,
+/// The class `name` of the hierarchy.
+fn class<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyType>> {
+    classes(py)?.getattr(name)?.cast_into::<PyType>().map_err(PyErr::from)
+}
+
+/// One Rust type per class of [`HIERARCHY`], with `new_err(msg)` as pyo3's own exceptions.
+macro_rules! exceptions {
+    ($($name:ident),* $(,)?) => {
+        $(
+            #[doc = concat!("The Python exception `eirl.", stringify!($name), "`.")]
+            #[allow(dead_code, reason = "every class has a type; not every one is raised directly")]
+            pub(crate) struct $name;
+
+            #[allow(dead_code, reason = "every class has a type; not every one is raised directly")]
+            impl $name {
+                /// This exception with message `msg`.
+                pub(crate) fn new_err(msg: impl Display) -> PyErr {
+                    let msg = msg.to_string();
+                    Python::attach(|py| match class(py, stringify!($name)) {
+                        Ok(cls) => PyErr::from_type(cls, msg),
+                        Err(e) => e,
+                    })
+                }
+            }
+        )*
+
+        /// The names of the typed classes (each must be in the hierarchy).
+        const TYPED: &[&str] = &[$(stringify!($name)),*];
+    };
+}
+
+exceptions!(
+    EirlError,
+    InvalidInputError,
+    TooLargeError,
+    MapError,
+    GridWorldError,
+    PlanningError,
+    DemonstrationError,
+    McapError,
+    SolverError,
+    DecoderError,
+    ModelFileError,
+    WindowError,
+);
+
+/// An [`InvalidInputError`] with message `msg` (the commonest class).
+pub(crate) fn invalid(msg: impl Display) -> PyErr {
+    InvalidInputError::new_err(msg)
+}
+
+/// A grid-world error as `MapError`, `TooLargeError` or `GridWorldError` (an interrupt as
+/// `KeyboardInterrupt`).
+pub(crate) fn gridworld_err(e: eirl_gridworld::Error) -> PyErr {
+    use eirl_gridworld::Error;
+    match e {
+        Error::Interrupted => crate::interrupt::interrupted(),
+        Error::EmptyMap
+        | Error::RaggedRow { .. }
+        | Error::UnknownTile { .. }
+        | Error::StartCount { .. }
+        | Error::NoGoal
+        | Error::UnknownMap(_)
+        | Error::BadMapSpec { .. }
+        | Error::Unsolvable { .. } => MapError::new_err(e),
+        Error::SizeLimit { .. } | Error::OutOfMemory { .. } => TooLargeError::new_err(e),
+        _ => GridWorldError::new_err(e),
     }
 }
 
-/// Registers every class of the hierarchy on the module.
+/// An `eirl-rl` error: bad input → `InvalidInputError` (or the grid world's class), no path or no
+/// convergence → `PlanningError`.
+pub(crate) fn rl_err(e: eirl_rl::Error) -> PyErr {
+    use eirl_rl::Error;
+    match e {
+        Error::GridWorld(g) => gridworld_err(g),
+        Error::Unreachable { .. } | Error::NotConverged { .. } => PlanningError::new_err(e),
+        _ => invalid(e),
+    }
+}
+
+/// An `eirl-irl` error: bad demonstrations → `DemonstrationError`, bad files → `McapError`, a
+/// solver status other than solved → `SolverError`, no convergence → `PlanningError`, a bad EEG
+/// window or recording → `WindowError`, other bad input → `InvalidInputError`.
+pub(crate) fn irl_err(e: eirl_irl::Error) -> PyErr {
+    use eirl_irl::Error;
+    match e {
+        Error::GridWorld(g) => gridworld_err(g),
+        Error::Rl(r) => rl_err(r),
+        Error::InvalidTrajectory { .. } | Error::NoDemonstrations { .. } | Error::BadActionLetter { .. } => {
+            DemonstrationError::new_err(e)
+        }
+        Error::Mcap { .. } | Error::Io { .. } => McapError::new_err(e),
+        Error::Solver { .. } | Error::SolverSetup { .. } | Error::Diverged { .. } => SolverError::new_err(e),
+        Error::NotConverged { .. } => PlanningError::new_err(e),
+        Error::BadWindow { .. } => WindowError::new_err(e),
+        _ => invalid(e),
+    }
+}
+
+/// An `eirl-graph` error: a bad window or batch → `WindowError`, a bad argument →
+/// `InvalidInputError`, a size over the policy → `TooLargeError`, anything else of a model file →
+/// `ModelFileError`.
+pub(crate) fn graph_err(e: eirl_graph::Error) -> PyErr {
+    use eirl_graph::Error;
+    match e {
+        Error::WindowLength { .. } | Error::BatchLength { .. } | Error::NonFinite { .. } => {
+            WindowError::new_err(e)
+        }
+        Error::Field { .. } | Error::ThetaLength { .. } | Error::Domain(_) => invalid(e),
+        Error::TooLarge { .. } => TooLargeError::new_err(e),
+        _ => ModelFileError::new_err(e),
+    }
+}
+
+/// Registers every class of the hierarchy on the module (failing if a typed class is missing).
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
+    for name in TYPED {
+        class(py, name)?;
+    }
     let module = classes(py)?;
     for (name, value) in module.dict().iter() {
         let name: String = name.extract()?;

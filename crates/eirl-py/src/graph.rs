@@ -6,25 +6,12 @@
 
 use std::sync::{Arc, Mutex};
 
-use crate::errors::err;
+use crate::errors::{DecoderError, WindowError, graph_err, invalid};
 use eirl_graph::{Decoder, Domain, Error, Workspace};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyTuple};
-
-/// Converts a graph error to its Python class.
-fn graph_err(e: Error) -> PyErr {
-    Python::attach(|py| {
-        let class = match e {
-            Error::WindowLength { .. } | Error::BatchLength { .. } | Error::NonFinite { .. } => "WindowError",
-            Error::Field { .. } | Error::ThetaLength { .. } | Error::Domain(_) => "InvalidInputError",
-            Error::TooLarge { .. } => "TooLargeError",
-            _ => "ModelFileError",
-        };
-        err(py, class, e)
-    })
-}
 
 /// `obj` as a C-contiguous float32 numpy array of `ndim` dimensions (a `WindowError` otherwise).
 fn f32_array<'py>(obj: &Bound<'py, PyAny>, ndim: usize, what: &str) -> PyResult<Bound<'py, PyAny>> {
@@ -32,10 +19,10 @@ fn f32_array<'py>(obj: &Bound<'py, PyAny>, ndim: usize, what: &str) -> PyResult<
     let np = py.import("numpy")?;
     let arr = np
         .call_method1("ascontiguousarray", (obj, "float32"))
-        .map_err(|e| err(py, "WindowError", format!("{what} is not a real numeric array: {e}")))?;
+        .map_err(|e| WindowError::new_err(format!("{what} is not a real numeric array: {e}")))?;
     let got: usize = arr.getattr("ndim")?.extract()?;
     if got != ndim {
-        return Err(err(py, "WindowError", format!("{what} has {got} dimensions, expected {ndim}")));
+        return Err(WindowError::new_err(format!("{what} has {got} dimensions, expected {ndim}")));
     }
     Ok(arr)
 }
@@ -131,23 +118,17 @@ impl PyDecoder {
         let (flat, b) = self.windows(windows)?;
         let d = Arc::clone(&self.decoder);
         let l = py.detach(move || d.logits_batch(&flat)).map_err(graph_err)?;
-        let arr = Array2::from_shape_vec((b, c), l).map_err(|e| err(py, "DecoderError", e))?;
+        let arr = Array2::from_shape_vec((b, c), l).map_err(DecoderError::new_err)?;
         Ok(arr.into_pyarray(py).into_any())
     }
 
     /// The action of a class (the class → action map).
     fn action(&self, label: usize) -> PyResult<usize> {
         self.decoder.action(label).ok_or_else(|| {
-            Python::attach(|py| {
-                err(
-                    py,
-                    "InvalidInputError",
-                    if label < self.decoder.classes() {
-                        format!("class {label} maps to no grid action (null in the model file)")
-                    } else {
-                        format!("class {label} is outside 0..{}", self.decoder.classes())
-                    },
-                )
+            invalid(if label < self.decoder.classes() {
+                format!("class {label} maps to no grid action (null in the model file)")
+            } else {
+                format!("class {label} is outside 0..{}", self.decoder.classes())
             })
         })
     }
@@ -221,7 +202,7 @@ impl PyDecoder {
         if flat.len() != c * c {
             return Ok(None);
         }
-        let arr = Array2::from_shape_vec((c, c), flat).map_err(|e| err(py, "DecoderError", e))?;
+        let arr = Array2::from_shape_vec((c, c), flat).map_err(DecoderError::new_err)?;
         Ok(Some(arr.into_pyarray(py)))
     }
 
@@ -254,8 +235,8 @@ impl PyDecoder {
 /// CSR pieces as numpy arrays: (indptr, indices, data).
 type CsrArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i32>>, Bound<'py, PyArray1<f32>>);
 
-fn domain(py: Python<'_>, name: &str) -> PyResult<Domain> {
-    name.parse::<Domain>().map_err(|e| err(py, "InvalidInputError", e))
+fn domain(name: &str) -> PyResult<Domain> {
+    name.parse::<Domain>().map_err(invalid)
 }
 
 /// The WNFG of a window as CSR pieces `(indptr int64, indices int32, data float32)`.
@@ -267,7 +248,7 @@ fn wnfg<'py>(
     n: usize,
     domain: &str,
 ) -> PyResult<CsrArrays<'py>> {
-    let d = self::domain(py, domain)?;
+    let d = self::domain(domain)?;
     let w = vec1(window, "window")?;
     let a = py.detach(move || eirl_graph::wnfg(&w, n, d)).map_err(graph_err)?;
     let indptr: Vec<i64> = a.indptr.iter().map(|&p| p as i64).collect();
@@ -285,7 +266,7 @@ fn graph_conv<'py>(
     n: usize,
     domain: &str,
 ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-    let d = self::domain(py, domain)?;
+    let d = self::domain(domain)?;
     let w = vec1(window, "window")?;
     let t = vec1(theta, "theta")?;
     let h = eirl_graph::graph_conv(&w, &t, n, d).map_err(graph_err)?;

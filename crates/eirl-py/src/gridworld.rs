@@ -1,6 +1,6 @@
 //! Bindings of `eirl-gridworld`: `GridMap`, `GridWorld` and `path_risk`.
 
-use crate::errors::err;
+use crate::errors::{GridWorldError, MapError, gridworld_err};
 use eirl_gridworld::{Dynamics, Env, Error, GridMap, GridWorld, RenderOptions, RewardSchedule, WorldParams};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3};
@@ -13,28 +13,6 @@ type CsrArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bou
 
 /// Largest dense transition matrix `transition_matrix()` builds (512 MiB).
 const DENSE_LIMIT: u128 = 512 << 20;
-
-/// Converts a grid-world error to its Python class (`MapError` or `GridWorldError`).
-pub(crate) fn gridworld_err(e: Error) -> PyErr {
-    if e == Error::Interrupted {
-        return crate::interrupt::interrupted();
-    }
-    Python::attach(|py| {
-        let class = match e {
-            Error::EmptyMap
-            | Error::RaggedRow { .. }
-            | Error::UnknownTile { .. }
-            | Error::StartCount { .. }
-            | Error::NoGoal
-            | Error::UnknownMap(_)
-            | Error::BadMapSpec { .. }
-            | Error::Unsolvable { .. } => "MapError",
-            Error::SizeLimit { .. } | Error::OutOfMemory { .. } => "TooLargeError",
-            _ => "GridWorldError",
-        };
-        err(py, class, e)
-    })
-}
 
 /// A rectangular map of `S F H G` cells (`eirl.GridMap`).
 #[pyclass(name = "GridMap", module = "eirl", frozen, eq)]
@@ -71,7 +49,7 @@ impl PyGridMap {
         crate::interrupt::run(py, || GridMap::random(size, p, seed))?.map(|map| Self { map }).map_err(|e| {
             match e {
                 // A random-map request is a map request: its bad parameters are map errors too.
-                Error::InvalidParameter { .. } => Python::attach(|py| err(py, "MapError", e)),
+                Error::InvalidParameter { .. } => MapError::new_err(e),
                 e => gridworld_err(e),
             }
         })
@@ -293,9 +271,7 @@ impl PyGridWorld {
     fn transition_matrix<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let n = self.world.n_states();
         let dense = self.world.model().to_dense(DENSE_LIMIT).map_err(gridworld_err)?;
-        Array3::from_shape_vec((n, 4, n), dense)
-            .map(|a| a.into_pyarray(py))
-            .map_err(|e| err(py, "GridWorldError", e))
+        Array3::from_shape_vec((n, 4, n), dense).map(|a| a.into_pyarray(py)).map_err(GridWorldError::new_err)
     }
 
     /// The sparse model as CSR arrays `(indptr, next_states, probs)`, rows indexed by `s*4 + a`.

@@ -6,41 +6,22 @@
 //! released. Errors: bad demonstrations → `DemonstrationError`, bad files → `McapError`, a
 //! solver status other than solved → `SolverError`, other bad input → `InvalidInputError`.
 
-use crate::errors::err;
-use crate::gridworld::{PyGridMap, PyGridWorld, gridworld_err};
-use crate::rl::rl_err;
+use std::sync::Arc;
+
+use crate::errors::{invalid, irl_err};
+use crate::gridworld::{PyGridMap, PyGridWorld};
+use crate::rl::{PyQLearning, epsilon_from};
+use eirl_gridworld::Action;
 use eirl_irl::{
-    ApprenticeshipParams, ApprenticeshipReport, CommandChannel, ConfusionChannel, Demonstrations, Error,
-    Features, InnerSolver, Method, OperatorModel, PerfectChannel, Policy, ProtocolParams, Trajectory, Voting,
+    ApprenticeshipParams, ApprenticeshipReport, CommandChannel, ConfusionChannel, DemoStep, Demonstrations,
+    Features, InnerSolver, Method, OperatorModel, PerfectChannel, Policy, ProtocolParams, Trajectory,
+    TrajectoryMeta, Voting,
 };
-use eirl_rl::{Epsilon, QParams, ViParams};
+use eirl_rl::{QParams, ViParams};
 use numpy::ndarray::Array2;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-
-/// Converts an `eirl-irl` error to its Python class.
-pub(crate) fn irl_err(e: Error) -> PyErr {
-    let e = match e {
-        Error::GridWorld(g) => return gridworld_err(g),
-        Error::Rl(r) => return rl_err(r),
-        other => other,
-    };
-    let class = match &e {
-        Error::InvalidTrajectory { .. } | Error::NoDemonstrations { .. } | Error::BadActionLetter { .. } => {
-            "DemonstrationError"
-        }
-        Error::Mcap { .. } | Error::Io { .. } => "McapError",
-        Error::Solver { .. } | Error::SolverSetup { .. } | Error::Diverged { .. } => "SolverError",
-        Error::NotConverged { .. } => "PlanningError",
-        _ => "InvalidInputError",
-    };
-    Python::attach(|py| err(py, class, e))
-}
-
-fn invalid(py: Python<'_>, msg: impl std::fmt::Display) -> PyErr {
-    err(py, "InvalidInputError", msg)
-}
 
 fn matrix<'py>(
     py: Python<'py>,
@@ -48,7 +29,7 @@ fn matrix<'py>(
     cols: usize,
     data: Vec<f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    Array2::from_shape_vec((rows, cols), data).map(|a| a.into_pyarray(py)).map_err(|e| invalid(py, e))
+    Array2::from_shape_vec((rows, cols), data).map(|a| a.into_pyarray(py)).map_err(invalid)
 }
 
 /// Features from an optional `S × k` array (default: the six of method.md §9).
@@ -232,7 +213,7 @@ fn simulate_operators(
     votes: Option<usize>,
 ) -> PyResult<PyDemonstrations> {
     if votes == Some(0) {
-        return Err(invalid(py, "votes 0 must be a positive count"));
+        return Err(invalid("votes 0 must be a positive count"));
     }
     let world = world.world.clone();
     let model = OperatorModel::risk_averse(risk_penalty, temperature);
@@ -242,32 +223,26 @@ fn simulate_operators(
     let confusion = match channel {
         None => None,
         Some(c) => {
-            if let Some(decoder) = crate::pipeline::decoder_channel(&c, votes) {
+            if let Some(decoder) = crate::channel::decoder_channel(&c, votes) {
                 outer_votes = 1;
                 Some(Box::new(decoder.map_err(irl_err)?) as Box<dyn CommandChannel + Send>)
             } else if let Ok(name) = c.extract::<String>() {
                 match name.as_str() {
                     "perfect" => None,
                     other => {
-                        return Err(invalid(
-                            py,
-                            format!(
-                                "unknown channel {other:?}: use \"perfect\" or a confusion matrix (numpy array)"
-                            ),
-                        ));
+                        return Err(invalid(format!(
+                            "unknown channel {other:?}: use \"perfect\" or a confusion matrix (numpy array)"
+                        )));
                     }
                 }
             } else {
                 let m: PyArrayLike2<'_, f64, AllowTypeChange> = c.extract().map_err(|_| {
-                    invalid(py, "channel must be \"perfect\" or a 2-D confusion matrix of floats")
+                    invalid("channel must be \"perfect\" or a 2-D confusion matrix of floats")
                 })?;
                 let view = m.as_array();
                 let (r, cols) = view.dim();
                 if r != cols {
-                    return Err(invalid(
-                        py,
-                        format!("the confusion matrix is {r}x{cols}: it must be square"),
-                    ));
+                    return Err(invalid(format!("the confusion matrix is {r}x{cols}: it must be square")));
                 }
                 let data: Vec<f64> = view.iter().copied().collect();
                 Some(Box::new(ConfusionChannel::new(data, r, class_map).map_err(irl_err)?)
@@ -319,16 +294,12 @@ fn feature_expectations<'py>(
     } else if let Ok(a) = policy_or_demos.extract::<PyArrayLike2<'py, f64, AllowTypeChange>>() {
         let view = a.as_array();
         if view.dim().1 != 4 {
-            return Err(invalid(
-                py,
-                format!("a stochastic policy must have shape (S, 4), got {:?}", view.dim()),
-            ));
+            return Err(invalid(format!("a stochastic policy must have shape (S, 4), got {:?}", view.dim())));
         }
         let probs: Vec<f64> = view.iter().copied().collect();
         py.detach(|| eirl_irl::feature_expectations(&world, &phi, Policy::Stochastic(&probs), gamma))
     } else {
         return Err(invalid(
-            py,
             "policy_or_demos must be Demonstrations, int actions per state, or an (S, 4) probability array",
         ));
     }
@@ -479,17 +450,11 @@ fn apprenticeship(
     let method: Method = method.parse().map_err(irl_err)?;
     let inner = match inner {
         "value_iteration" | "vi" => InnerSolver::ValueIteration(ViParams::default()),
-        "q_learning" | "q" => InnerSolver::QLearning(QParams {
-            episodes: q_episodes,
-            epsilon: Epsilon::Fixed(0.1),
-            seed,
-            ..Default::default()
-        }),
+        "q_learning" | "q" => InnerSolver::q_learning(q_episodes, seed),
         other => {
-            return Err(invalid(
-                py,
-                format!("unknown inner solver {other:?}: use \"value_iteration\" or \"q_learning\""),
-            ));
+            return Err(invalid(format!(
+                "unknown inner solver {other:?}: use \"value_iteration\" or \"q_learning\""
+            )));
         }
     };
     let params = ApprenticeshipParams { method, gamma, epsilon, max_iter, inner, seed };
@@ -503,7 +468,6 @@ fn apprenticeship(
     Ok(PyApprenticeship { report, features: phi })
 }
 
-/// Registers this crate's classes, functions and exceptions on the module.
 /// The expert set of `demos` on `world` (`eirl_irl::expert_set`): the qualified trajectories,
 /// or when fewer than `min_qualified` qualify the shortest observed among those that reached the
 /// goal unpushed, then among those that reached it; with the rule's name, how many met the strict
@@ -524,7 +488,134 @@ fn expert_set(
     Ok((PyDemonstrations { inner: set.demos }, rule, set.strict, PyGridWorld::from_world(set.world)))
 }
 
+/// Seeded rollouts of a deterministic policy as a demonstration set (for MCAP export): rollout
+/// `i` is `eirl.rollout(world, policy, seeds[i])`, named `operator`, with trial `i`, the
+/// world's wind and its seed. On a non-slippery world a step whose next state differs from the
+/// executed move's cell is marked `wind_pushed`.
+#[pyfunction]
+#[pyo3(signature = (world, policy, seeds, operator = "policy"))]
+fn rollout_demonstrations(
+    py: Python<'_>,
+    world: PyRef<'_, PyGridWorld>,
+    policy: Vec<i64>,
+    seeds: Vec<u64>,
+    operator: &str,
+) -> PyResult<PyDemonstrations> {
+    let world = Arc::clone(&world.world);
+    let policy = crate::rl::policy_from(policy)?;
+    let operator = operator.to_owned();
+    let trajectories = crate::interrupt::run(py, || {
+        let map = world.map();
+        let (slippery, wind) = (world.dynamics().slippery, world.dynamics().wind);
+        seeds
+            .iter()
+            .enumerate()
+            .map(|(i, &seed)| {
+                let t = eirl_rl::rollout(&world, &policy, seed)?;
+                let steps = t
+                    .actions
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &a)| {
+                        let (s, s_next) = (t.states[k], t.states[k + 1]);
+                        let mut step = DemoStep::new(s, a, s_next);
+                        step.wind_pushed =
+                            !slippery && s_next != map.neighbor(s, Action::ALL[usize::from(a) & 3]);
+                        step
+                    })
+                    .collect();
+                let meta = TrajectoryMeta {
+                    operator: operator.clone(),
+                    trial: u32::try_from(i).unwrap_or(u32::MAX),
+                    wind,
+                    seed: Some(seed),
+                };
+                Ok(Trajectory { meta, steps })
+            })
+            .collect::<Result<Vec<_>, eirl_rl::Error>>()
+    })?
+    .map_err(crate::errors::rl_err)?;
+    Ok(PyDemonstrations { inner: Demonstrations::new(trajectories) })
+}
+
+/// The trajectories `indices` (in that order; negative indices count from the end) of `demos`,
+/// as a new set: for qualification rules other than `Demonstrations.qualified`.
+#[pyfunction]
+fn select_demonstrations(
+    demos: PyRef<'_, PyDemonstrations>,
+    indices: Vec<isize>,
+) -> PyResult<PyDemonstrations> {
+    let all = &demos.inner.trajectories;
+    let n = all.len() as isize;
+    let mut picked = Vec::with_capacity(indices.len());
+    for i in indices {
+        let j = if i < 0 { i + n } else { i };
+        if j < 0 || j >= n {
+            return Err(pyo3::exceptions::PyIndexError::new_err(format!(
+                "trajectory index {i} out of range for {n} trajectories"
+            )));
+        }
+        picked.push(all[j as usize].clone());
+    }
+    Ok(PyDemonstrations { inner: Demonstrations::new(picked) })
+}
+
+/// The EIRL planner (`eirl_irl::eirl_plan`, method.md §10): Q-learning guided by `demos` with
+/// expert dependency `lam` (with probability `lam` the experts' most frequent action where they
+/// visited, else ε-greedy). The reward is `w`ᵀφ (`features` S × k, default the six of
+/// `default_features`) when `w` is given, else `state_reward` (one float per state), else the
+/// world's schedule. The other arguments are `q_learning`'s.
+#[pyfunction]
+#[pyo3(signature = (
+    world, demos, lam = 0.5, w = None, features = None, state_reward = None, episodes = 60_000,
+    alpha = 0.1, gamma = 0.9, epsilon = 0.1, seed = 0, epsilon_end = None, epsilon_decay = None,
+    max_steps = None
+))]
+#[expect(clippy::too_many_arguments, reason = "the Python signature of q_learning plus the planner's")]
+fn eirl_plan(
+    py: Python<'_>,
+    world: PyRef<'_, PyGridWorld>,
+    demos: PyRef<'_, PyDemonstrations>,
+    lam: f64,
+    w: Option<Vec<f64>>,
+    features: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
+    state_reward: Option<Vec<f64>>,
+    episodes: usize,
+    alpha: f64,
+    gamma: f64,
+    epsilon: f64,
+    seed: u64,
+    epsilon_end: Option<f64>,
+    epsilon_decay: Option<&str>,
+    max_steps: Option<usize>,
+) -> PyResult<PyQLearning> {
+    let world = world.world.clone();
+    let epsilon = epsilon_from(epsilon, epsilon_end, epsilon_decay)?;
+    let params = QParams { episodes, alpha, gamma, epsilon, seed, max_steps };
+    if w.is_some() && state_reward.is_some() {
+        return Err(invalid("give the reward as w (with features) or as state_reward, not both"));
+    }
+    let phi = match (&w, features) {
+        (Some(_), f) => Some(features_from(&world, f)?),
+        (None, Some(_)) => return Err(invalid("features are only used with w")),
+        (None, None) => None,
+    };
+    let demos = demos.inner.clone();
+    let inner = crate::interrupt::run(py, || match (&w, &phi) {
+        (Some(w), Some(phi)) => eirl_irl::eirl_plan(&world, w, phi, &demos, lam, &params),
+        _ => {
+            let reward = state_reward.as_deref().map_or(eirl_rl::Reward::Schedule, eirl_rl::Reward::PerState);
+            eirl_irl::guided_q_learning(&world, reward, &demos, lam, &params)
+        }
+    })?
+    .map_err(irl_err)?;
+    Ok(PyQLearning { inner })
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(eirl_plan, m)?)?;
+    m.add_function(wrap_pyfunction!(rollout_demonstrations, m)?)?;
+    m.add_function(wrap_pyfunction!(select_demonstrations, m)?)?;
     m.add_function(wrap_pyfunction!(expert_set, m)?)?;
     m.add_class::<PyDemonstrations>()?;
     m.add_class::<PyApprenticeship>()?;

@@ -6,13 +6,13 @@
 
 use pyo3::prelude::*;
 
+mod channel;
 mod errors;
 mod graph;
 mod gridworld;
 mod interrupt;
 mod irl;
 mod mce;
-mod pipeline;
 mod rl;
 mod transfer;
 
@@ -26,7 +26,7 @@ fn _eirl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     irl::register(m)?;
     mce::register(m)?;
     graph::register(m)?;
-    pipeline::register(m)?;
+    channel::register(m)?;
     transfer::register(m)?;
     Ok(())
 }

@@ -7,10 +7,10 @@
 //! → `InvalidInputError` (or its subclasses), a divergent run → `SolverError`, a soft backup that
 //! does not converge → `PlanningError`.
 
-use crate::errors::err;
+use crate::errors::{invalid, irl_err, rl_err};
 use crate::gridworld::PyGridWorld;
-use crate::irl::{PyDemonstrations, features_from, irl_err};
-use crate::rl::{policy_from, rl_err};
+use crate::irl::{PyDemonstrations, features_from};
+use crate::rl::policy_from;
 use eirl_irl::{Features, MceParams, MceReport, Policy};
 use eirl_rl::{SoftValueIteration, SoftViParams};
 use numpy::ndarray::{ArrayD, IxDyn};
@@ -18,17 +18,13 @@ use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArrayDyn, PyArrayLike1, Py
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-fn invalid(py: Python<'_>, msg: impl std::fmt::Display) -> PyErr {
-    err(py, "InvalidInputError", msg)
-}
-
 fn vector(a: &PyArrayLike1<'_, f64, AllowTypeChange>) -> Vec<f64> {
     a.as_array().iter().copied().collect()
 }
 
 /// `(S,)`/`(S, 4)` arrays, or `(H, S)`/`(H, S, 4)` with a horizon.
 fn shaped<'py>(py: Python<'py>, data: Vec<f64>, shape: &[usize]) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    ArrayD::from_shape_vec(IxDyn(shape), data).map(|a| a.into_pyarray(py)).map_err(|e| invalid(py, e))
+    ArrayD::from_shape_vec(IxDyn(shape), data).map(|a| a.into_pyarray(py)).map_err(invalid)
 }
 
 fn soft_arrays<'py>(py: Python<'py>, soft: &SoftValueIteration) -> PyResult<SoftArrays<'py>> {
@@ -84,7 +80,7 @@ fn state_occupancy<'py>(
     let view = pi.as_array();
     let shape = view.shape().to_vec();
     if shape.last() != Some(&4) || !(2..=3).contains(&shape.len()) {
-        return Err(invalid(py, format!("pi must have shape (S, 4) or (H, S, 4), got {shape:?}")));
+        return Err(invalid(format!("pi must have shape (S, 4) or (H, S, 4), got {shape:?}")));
     }
     let probs: Vec<f64> = view.iter().copied().collect();
     let world = world.world.clone();
@@ -229,7 +225,7 @@ enum OwnedPolicy {
 }
 
 impl OwnedPolicy {
-    fn extract(py: Python<'_>, policy: &Bound<'_, PyAny>) -> PyResult<Self> {
+    fn extract(policy: &Bound<'_, PyAny>) -> PyResult<Self> {
         if let Ok(p) = policy.extract::<Vec<i64>>() {
             return Ok(Self::Deterministic(policy_from(p)?));
         }
@@ -239,7 +235,7 @@ impl OwnedPolicy {
                 return Ok(Self::Stochastic(view.iter().copied().collect()));
             }
         }
-        Err(invalid(py, "policy must be int actions per state (S,) or an (S, 4) probability array"))
+        Err(invalid("policy must be int actions per state (S,) or an (S, 4) probability array"))
     }
 
     fn view(&self) -> Policy<'_> {
@@ -264,7 +260,7 @@ fn evd(
 ) -> PyResult<f64> {
     let world = world.world.clone();
     let r = vector(&true_reward);
-    let policy = OwnedPolicy::extract(py, &policy)?;
+    let policy = OwnedPolicy::extract(&policy)?;
     py.detach(|| eirl_irl::evd(&world, &r, policy.view(), gamma)).map_err(irl_err)
 }
 

@@ -3,8 +3,8 @@
 //! Arrays: values and Q tables are float64 (Q of shape `S × 4`), policies int64 (one action
 //! `0 LEFT, 1 DOWN, 2 RIGHT, 3 UP` per state). Every long call runs with the GIL released.
 
-use crate::errors::err;
-use crate::gridworld::{PyGridMap, PyGridWorld, gridworld_err};
+use crate::errors::{invalid, rl_err};
+use crate::gridworld::{PyGridMap, PyGridWorld};
 use eirl_gridworld::Action;
 use eirl_rl::{
     AstarOptions, Epsilon, Error, Evaluation, Horizon, Outcome, QLearning, QParams, Reward, SweepOrder,
@@ -13,22 +13,6 @@ use eirl_rl::{
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
-
-/// Converts an `eirl-rl` error to its Python class: bad input → `InvalidInputError` (or the grid
-/// world's class), no path or no convergence → `PlanningError`.
-pub(crate) fn rl_err(e: Error) -> PyErr {
-    match e {
-        Error::GridWorld(g) => gridworld_err(g),
-        Error::Unreachable { .. } | Error::NotConverged { .. } => {
-            Python::attach(|py| err(py, "PlanningError", e))
-        }
-        _ => Python::attach(|py| err(py, "InvalidInputError", e)),
-    }
-}
-
-fn invalid(py: Python<'_>, msg: impl std::fmt::Display) -> PyErr {
-    err(py, "InvalidInputError", msg)
-}
 
 /// A policy given as integers, checked to be actions `0..4` (length is checked by the callee).
 pub(crate) fn policy_from(policy: Vec<i64>) -> PyResult<Vec<u8>> {
@@ -47,17 +31,16 @@ fn policy_array<'py>(py: Python<'py>, policy: &[u8]) -> Bound<'py, PyArray1<i64>
 }
 
 /// A move order such as `"LDRU"` (the default): the four letters `L D R U`, each once.
-fn order_from(py: Python<'_>, order: &str) -> PyResult<AstarOptions> {
+fn order_from(order: &str) -> PyResult<AstarOptions> {
     let actions: Vec<Action> = order.chars().filter_map(Action::from_letter).collect();
     let mut seen = [false; 4];
     for &a in &actions {
         seen[a as usize] = true;
     }
     if order.chars().count() != 4 || actions.len() != 4 || seen.contains(&false) {
-        return Err(invalid(
-            py,
-            format!("invalid move order {order:?}: give the letters L, D, R, U each once, e.g. \"LDRU\""),
-        ));
+        return Err(invalid(format!(
+            "invalid move order {order:?}: give the letters L, D, R, U each once, e.g. \"LDRU\""
+        )));
     }
     Ok(AstarOptions { order: [actions[0], actions[1], actions[2], actions[3]], ..Default::default() })
 }
@@ -73,7 +56,7 @@ fn astar(
     start: Option<usize>,
     order: &str,
 ) -> PyResult<Vec<usize>> {
-    let opts = order_from(py, order)?;
+    let opts = order_from(order)?;
     let map = &map.map;
     let from = start.unwrap_or_else(|| map.start());
     py.detach(|| eirl_rl::astar_with(map, from, &opts)).map_err(rl_err)
@@ -88,7 +71,7 @@ fn astar_policy<'py>(
     map: PyRef<'_, PyGridMap>,
     order: &str,
 ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-    let opts = order_from(py, order)?;
+    let opts = order_from(order)?;
     let map = &map.map;
     let policy = py.detach(|| eirl_rl::astar_policy_with(map, &opts));
     Ok(policy_array(py, &policy))
@@ -130,9 +113,7 @@ impl PyValueIteration {
     #[getter]
     fn q<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.inner.q.len() / 4;
-        Array2::from_shape_vec((n, 4), self.inner.q.clone())
-            .map(|a| a.into_pyarray(py))
-            .map_err(|e| invalid(py, e))
+        Array2::from_shape_vec((n, 4), self.inner.q.clone()).map(|a| a.into_pyarray(py)).map_err(invalid)
     }
     /// The greedy policy, int64 (lowest action index on ties).
     #[getter]
@@ -172,20 +153,14 @@ impl PyValueIteration {
     }
 }
 
-fn vi_options_from<'a>(
-    py: Python<'_>,
-    solver: &str,
-    order: &str,
-    init: Option<&'a [f64]>,
-) -> PyResult<ViOptions<'a>> {
+fn vi_options_from<'a>(solver: &str, order: &str, init: Option<&'a [f64]>) -> PyResult<ViOptions<'a>> {
     let solver = match solver {
         "policy_iteration" => ViSolver::PolicyIteration,
         "sweeps" => ViSolver::Sweeps,
         _ => {
-            return Err(invalid(
-                py,
-                format!("invalid solver {solver:?}: use \"policy_iteration\" or \"sweeps\""),
-            ));
+            return Err(invalid(format!(
+                "invalid solver {solver:?}: use \"policy_iteration\" or \"sweeps\""
+            )));
         }
     };
     let order = match order {
@@ -193,10 +168,9 @@ fn vi_options_from<'a>(
         "goal_distance" => SweepOrder::GoalDistance,
         "state" => SweepOrder::State,
         _ => {
-            return Err(invalid(
-                py,
-                format!("invalid order {order:?}: use \"alternating\", \"goal_distance\" or \"state\""),
-            ));
+            return Err(invalid(format!(
+                "invalid order {order:?}: use \"alternating\", \"goal_distance\" or \"state\""
+            )));
         }
     };
     Ok(ViOptions { order, init, solver })
@@ -229,7 +203,7 @@ fn value_iteration(
 ) -> PyResult<Py<PyAny>> {
     let world = world.world.clone();
     let params = ViParams { gamma, tol, max_iter };
-    let options = vi_options_from(py, solver, order, init.as_deref())?;
+    let options = vi_options_from(solver, order, init.as_deref())?;
     let vi = py
         .detach(|| {
             let reward = state_reward.as_deref().map_or(Reward::Schedule, Reward::PerState);
@@ -255,9 +229,7 @@ impl PyQLearning {
     #[getter]
     fn q<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.inner.q.len() / 4;
-        Array2::from_shape_vec((n, 4), self.inner.q.clone())
-            .map(|a| a.into_pyarray(py))
-            .map_err(|e| invalid(py, e))
+        Array2::from_shape_vec((n, 4), self.inner.q.clone()).map(|a| a.into_pyarray(py)).map_err(invalid)
     }
 
     /// The greedy policy, int64 (lowest action index on ties).
@@ -296,18 +268,17 @@ impl PyQLearning {
 
 /// The exploration schedule from the Python arguments.
 pub(crate) fn epsilon_from(
-    py: Python<'_>,
     epsilon: f64,
     epsilon_end: Option<f64>,
     epsilon_decay: Option<&str>,
 ) -> PyResult<Epsilon> {
     match (epsilon_end, epsilon_decay) {
         (None, None) => Ok(Epsilon::Fixed(epsilon)),
-        (None, Some(d)) => Err(invalid(py, format!("epsilon_decay={d:?} needs epsilon_end, the final rate"))),
+        (None, Some(d)) => Err(invalid(format!("epsilon_decay={d:?} needs epsilon_end, the final rate"))),
         (Some(end), None | Some("exponential")) => Ok(Epsilon::Exponential { start: epsilon, end }),
         (Some(end), Some("linear")) => Ok(Epsilon::Linear { start: epsilon, end }),
         (Some(_), Some(d)) => {
-            Err(invalid(py, format!("invalid epsilon_decay {d:?}: use \"linear\" or \"exponential\"")))
+            Err(invalid(format!("invalid epsilon_decay {d:?}: use \"linear\" or \"exponential\"")))
         }
     }
 }
@@ -316,12 +287,12 @@ pub(crate) fn epsilon_from(
 /// a fixed rate; with `epsilon_end` it decays from `epsilon` to `epsilon_end` over the episodes,
 /// `epsilon_decay="exponential"` (the default when `epsilon_end` is given) or `"linear"`.
 /// `state_reward` (one float per state, paid on entering it) replaces the world's schedule;
-/// `max_steps` overrides the world's step limit per episode. `guide` (`Demonstrations`) makes it
-/// the EIRL planner: with probability `lam` the experts' most frequent action where they visited.
+/// `max_steps` overrides the world's step limit per episode. The EIRL planner (guided by
+/// demonstrations) is `eirl_plan`.
 #[pyfunction]
 #[pyo3(signature = (
     world, episodes = 60_000, alpha = 0.1, gamma = 0.9, epsilon = 0.1, seed = 0, state_reward = None,
-    epsilon_end = None, epsilon_decay = None, max_steps = None, guide = None, lam = 0.5
+    epsilon_end = None, epsilon_decay = None, max_steps = None
 ))]
 #[expect(clippy::too_many_arguments, reason = "the Python signature of the issue's public API")]
 fn q_learning(
@@ -336,23 +307,13 @@ fn q_learning(
     epsilon_end: Option<f64>,
     epsilon_decay: Option<&str>,
     max_steps: Option<usize>,
-    guide: Option<PyRef<'_, crate::irl::PyDemonstrations>>,
-    lam: f64,
 ) -> PyResult<PyQLearning> {
     let world = world.world.clone();
-    let epsilon = epsilon_from(py, epsilon, epsilon_end, epsilon_decay)?;
-    let mut guide = guide
-        .map(|d| {
-            d.inner.validate_as_recorded(&world)?;
-            eirl_irl::ExpertGuide::new(&d.inner, world.n_states(), lam)
-        })
-        .transpose()
-        .map_err(crate::irl::irl_err)?;
+    let epsilon = epsilon_from(epsilon, epsilon_end, epsilon_decay)?;
     let params = QParams { episodes, alpha, gamma, epsilon, seed, max_steps };
     let inner = crate::interrupt::run(py, || {
         let reward = state_reward.as_deref().map_or(Reward::Schedule, Reward::PerState);
-        let behaviour = guide.as_mut().map(|g| g as &mut dyn eirl_rl::Behaviour);
-        eirl_rl::q_learning(&world, reward, &params, behaviour)
+        eirl_rl::q_learning(&world, reward, &params, None)
     })?
     .map_err(rl_err)?;
     Ok(PyQLearning { inner })
@@ -465,19 +426,15 @@ fn evaluate(
         None => Horizon::Infinite,
         Some(HorizonArg::Name(name)) if name == "limit" => Horizon::Limit,
         Some(HorizonArg::Name(name)) => {
-            return Err(invalid(
-                py,
-                format!("invalid horizon {name:?}: use \"limit\", a step limit or None"),
-            ));
+            return Err(invalid(format!("invalid horizon {name:?}: use \"limit\", a step limit or None")));
         }
         Some(HorizonArg::Steps(n)) => match usize::try_from(n) {
             Ok(n) if n >= 1 => Horizon::Steps(n),
-            _ => return Err(invalid(py, format!("invalid horizon {n}: a step limit must be at least 1"))),
+            _ => return Err(invalid(format!("invalid horizon {n}: a step limit must be at least 1"))),
         },
     };
     if rollouts.is_some() && horizon != Horizon::Limit {
         return Err(invalid(
-            py,
             "a Monte-Carlo evaluation runs to the world's step limit: leave horizon=\"limit\"",
         ));
     }

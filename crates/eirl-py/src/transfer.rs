@@ -2,12 +2,13 @@
 //! as JSON (the Rust structs' serde form); `python/eirl/transfer.py` turns them into typed
 //! dataclasses and runs the command line.
 
-use crate::irl::{PyDemonstrations, irl_err};
+use crate::errors::{InvalidInputError, irl_err};
+use crate::irl::PyDemonstrations;
 use eirl_irl::transfer::{self, ChannelSpec, MapReport, MapSetup, SourceConfig};
 use pyo3::prelude::*;
 
 fn json_err(what: &str, e: serde_json::Error) -> PyErr {
-    Python::attach(|py| crate::errors::err(py, "InvalidInputError", format!("bad {what}: {e}")))
+    InvalidInputError::new_err(format!("bad {what}: {e}"))
 }
 
 fn from_json<T: serde::de::DeserializeOwned>(what: &str, text: &str) -> PyResult<T> {
