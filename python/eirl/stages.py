@@ -291,8 +291,8 @@ def plan_eirl(
     world = eirl.GridWorld(grid)
     kwargs: dict[str, Any] = dict(settings, state_reward=np.asarray(state_reward, dtype=np.float64))
     if demos is not None and lam > 0.0:
-        kwargs.update(guide=demos, lam=lam)
-    elif lam > 0.0:
+        return np.asarray(eirl.eirl_plan(world, demos, lam=lam, **kwargs).policy(), dtype=np.int64)
+    if lam > 0.0:
         raise ValueError(f"lam = {lam} needs the expert demonstrations (--demos)")
     return np.asarray(eirl.q_learning(world, **kwargs).policy(), dtype=np.int64)
 

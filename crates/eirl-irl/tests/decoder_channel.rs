@@ -124,6 +124,11 @@ fn consecutive_accuracy_is_the_brute_force_over_every_recording_and_offset() {
         assert!((acc.overall - want.iter().sum::<f64>() / 4.0).abs() < 1e-12);
         assert!(acc.exact);
         assert_eq!((acc.votes, acc.mode), (k, VoteMode::Consecutive));
+        // Asked of a channel with other votes (sharing its cache): the same numbers.
+        let mut one = DecoderChannel::new(pool(0), 1, VoteMode::Consecutive).unwrap();
+        one.send(0, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+        assert_eq!(one.accuracy(Some(k)).unwrap(), acc);
+        assert_eq!(one.votes(), 1);
     }
 }
 

@@ -470,9 +470,15 @@ impl DecoderChannel {
     pub fn accuracy(&mut self, votes: Option<usize>) -> Result<VoteAccuracy> {
         let votes = votes.unwrap_or(self.votes);
         if votes != self.votes {
-            // The eligible offsets depend on the votes: a channel with those votes (same cache
-            // semantics, fresh cache).
-            return Self::new(Arc::clone(&self.pool), votes, self.mode)?.accuracy(None);
+            // The eligible offsets depend on the votes: a channel with those votes, lent this
+            // channel's cache of decoded windows (and handing it back, grown).
+            let mut other = Self::new(Arc::clone(&self.pool), votes, self.mode)?;
+            std::mem::swap(&mut other.class, &mut self.class);
+            std::mem::swap(&mut other.logits, &mut self.logits);
+            let acc = other.accuracy(None);
+            std::mem::swap(&mut other.class, &mut self.class);
+            std::mem::swap(&mut other.logits, &mut self.logits);
+            return acc;
         }
         let c = self.pool.decoder.classes();
         match self.mode {
