@@ -209,12 +209,18 @@ def test_decoder_channel_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "out"
     results = run_demo(out, "--bonn", str(bonn_dir()), "--decoder", str(SHIPPED[0]))
     ch = results["channel"]
-    assert ch["kind"] == "decoder"
-    assert ch["windows"] == sum(ch["windows_per_action"]) and ch["windows"] > 0
+    assert ch["kind"] == "decoder" and ch["vote_mode"] == "consecutive" and ch["hop"] == 64
+    # The pool: the decoder's 80 held-out recordings, read from the Bonn folder here.
+    assert len(ch["pool"]["recordings"]) == sum(ch["windows_per_action"]) == 80 and ch["windows"] == 1280
+    assert ch["pool"]["recordings"] == sorted(eirl.Decoder.load(SHIPPED[0]).metrics["holdout"]["recordings"])
     assert 0.0 <= ch["pool_accuracy"] <= 1.0
+    modes = ch["expected_accuracy"]["by_vote_mode"]
+    assert modes["consecutive"] == ch["expected_accuracy"]["mean"] and 0.25 < modes["independent"] <= 1.0
     demos = eirl.Demonstrations.load(out / "demonstrations.mcap")
     step = demos.steps(0)[0]
     assert step["window"] is not None and step["decoded"] is not None and step["intended"] is not None
+    recording, start = eirl.DecoderChannel.window_of(step["window"])
+    assert recording in ch["pool"]["recordings"] and start % 64 == 0
     check_complete(out, results)
     check_report(out, results)
     check_safety(results)

@@ -63,6 +63,8 @@ DEFAULTS: dict[str, Any] = {
     "min_qualified": 3,
     "headline_lambda": 0.5,
     "votes": 5,
+    "vote_mode": "consecutive",
+    "hop": 64,
 }
 #: Display names of the methods, in table order.
 LABELS: dict[str, str] = {
@@ -99,6 +101,9 @@ def add_parser(sub: Any) -> None:
                    help="command channel (auto: the decoder on real EEG when the decoder has a pool, else confusion)")  # fmt: skip
     p.add_argument("--votes", type=stages.count_arg(0), default=DEFAULTS["votes"],
                    help="decoded windows per command, the plurality class executed (default 5; 1 = the paper)")  # fmt: skip
+    p.add_argument("--vote-mode", choices=("consecutive", "independent"), default=DEFAULTS["vote_mode"],
+                   help="decoder channel: vote over consecutive windows of one recording, 64 samples apart, as an "
+                        "online decoder decides (default), or over independently picked windows")  # fmt: skip
     p.add_argument("--episodes", type=stages.count_arg(1), default=stages.Q_DEFAULTS["episodes"], help="Q-learning episodes")
     p.add_argument("--rollouts", type=stages.count_arg(0), default=DEFAULTS["rollouts"], help="Monte-Carlo rollouts per wind")
     p.add_argument("--irl", choices=("max-margin", "mce"), default=DEFAULTS["irl"],
@@ -149,7 +154,13 @@ def row_stochastic(counts: np.ndarray) -> np.ndarray:
 
 
 def build_channel(
-    kind: str, bonn: Path | None, decoder_path: Path | None, seed: int, log: Progress, votes: int = 1
+    kind: str,
+    bonn: Path | None,
+    decoder_path: Path | None,
+    seed: int,
+    log: Progress,
+    votes: int = 1,
+    vote_mode: str = DEFAULTS["vote_mode"],
 ) -> tuple[Any, dict[str, Any]]:
     """The channel for ``simulate_operators`` and a JSON-ready description of it."""
     decoder = eirl.Decoder.load(decoder_path) if decoder_path is not None else None
@@ -201,37 +212,57 @@ def build_channel(
         return matrix, info
     assert pool is not None
     log(f"decoder channel: {len(pool.ids)} held-out {pool.task} recordings ({pool.source})")
+    hop = DEFAULTS["hop"]
+
+    def channel_of(mode: str) -> eirl.DecoderChannel:
+        return eirl.DecoderChannel.from_recordings(
+            decoder, pool.signals, pool.labels, pool.ids, seed=seed, votes=votes, hop=hop, vote_mode=mode
+        )
+
+    channel = channel_of(vote_mode)
+    # The non-overlapping windows the model's held-out accuracy is measured on.
     windows, labels, recordings = pool.windows(decoder.window)
-    per = windows.shape[0] // len(pool.ids)
-    # A window's id: its recording's global id · 16 + its index in the recording.
-    ids = recordings * per + np.tile(np.arange(per), len(pool.ids))
-    channel = eirl.DecoderChannel(decoder, windows, labels, seed=seed, ids=ids, votes=votes)
     predicted = decoder.predict_batch(windows)
     c = decoder.classes
     confusion = np.zeros((c, c), dtype=np.int64)
     np.add.at(confusion, (labels, predicted), 1)
     trained_on = decoder.metrics.get("trained_on")
     source = "the EEG pool shipped with eirl" if pool.source == "packaged" else f"the Bonn folder {pool.source}"
+    how = (
+        f"votes over {votes} consecutive windows t, t + {hop}, … of that recording (an online decoder's "
+        "consecutive decisions)"
+        if vote_mode == "consecutive"
+        else f"votes over {votes} windows, each of its own recording and start (independent picks)"
+    )
     note = (
-        f"decoder channel on real EEG: each intended action picks (seeded) one of the {len(windows)} windows of the "
-        f"decoder's {len(pool.ids)} held-out {pool.task} recordings ({source}) of the class mapped to it, the "
-        "decoder classifies it, the decoded class's action is executed"
+        f"decoder channel on real EEG: each intended action picks (seeded) one of the decoder's {len(pool.ids)} "
+        f"held-out {pool.task} recordings ({source}) of the class mapped to it and a start t on a {hop}-sample "
+        f"grid; the decoder classifies the window and the decoded class's action is executed"
+        + (f"; {how}" if votes > 1 else "")
     )
     note += "; " + pool_seen_note(decoder.metrics, recordings, trained_on)
     info.update(
         task=pool.task,
         bonn=None if pool.source == "packaged" else pool.source,
         pool=pool.describe(),
+        vote_mode=vote_mode,
+        hop=hop,
         windows=len(windows),
         windows_per_action=channel.windows_per_action,
         pool_accuracy=float(np.mean(predicted == labels)),
         pool_confusion=confusion.tolist(),
         note=note,
     )
-    # The exact accuracy in Rust (eirl_irl's DecoderChannel::accuracy): pooled confusion of the
-    # picks, multinomial plurality rule, ties split evenly (the channel breaks them by logits).
+    # Exact, in Rust (DecoderChannel.accuracy): consecutive votes by enumerating every (recording,
+    # start) the channel can pick; independent votes by the multinomial plurality rule on the
+    # pooled confusion of the picks, ties split evenly (the channel breaks them by summed logits).
     expected_accuracy(info, channel.accuracy(1), channel.accuracy(votes),
                       tie_note="ties go to the largest summed logit; computed with ties split evenly")  # fmt: skip
+    other = "independent" if vote_mode == "consecutive" else "consecutive"
+    info["expected_accuracy"]["by_vote_mode"] = {
+        vote_mode: info["expected_accuracy"]["mean"],
+        other: channel_of(other).accuracy(votes).overall,
+    }
     return channel, info
 
 
@@ -377,7 +408,8 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
     bonn = args.bonn if args.bonn is not None else (Path(os.environ["EIRL_BONN_DIR"]) if os.environ.get("EIRL_BONN_DIR") else None)
     irl = getattr(args, "irl", DEFAULTS["irl"])
     settings: dict[str, Any] = dict(
-        DEFAULTS, wind=args.wind, seed=seed, episodes=args.episodes, rollouts=args.rollouts, votes=args.votes, irl=irl
+        DEFAULTS, wind=args.wind, seed=seed, episodes=args.episodes, rollouts=args.rollouts, votes=args.votes, irl=irl,
+        vote_mode=getattr(args, "vote_mode", DEFAULTS["vote_mode"]),
     )
     settings["q_learning"] = stages.q_settings(args.episodes, seed)
     results: dict[str, Any] = {"eirl_version": eirl.__version__, "settings": settings}
@@ -393,7 +425,7 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
         source = str(args.demos)
     else:
         kind = args.channel
-        channel, info = build_channel(kind, bonn, decoder_path, seed, log, args.votes)
+        channel, info = build_channel(kind, bonn, decoder_path, seed, log, args.votes, args.vote_mode)
         results["channel"] = info
         log(f"channel: {info['kind']}")
         log(f"simulating {DEFAULTS['operators']} operators x {DEFAULTS['trials']} trials (wind {args.wind})")
@@ -507,7 +539,9 @@ def risk_neutral_control(
     if args.demos is not None:
         channel, info = "perfect", {"kind": "perfect", "votes": 1}
     else:
-        channel, info = build_channel(args.channel, bonn, decoder_path, args.seed, log, args.votes)
+        channel, info = build_channel(
+            args.channel, bonn, decoder_path, args.seed, log, args.votes, getattr(args, "vote_mode", DEFAULTS["vote_mode"])
+        )
     demos = eirl.simulate_operators(
         world,
         operators=DEFAULTS["operators"],

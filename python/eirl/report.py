@@ -346,17 +346,25 @@ def blocks(results: dict[str, Any], grid: eirl.GridMap, figures: dict[str, str])
         out.append(("table", ["class", *[str(j) for j in range(len(names))]],
                     [[f"{i}: {n}", *[f"{p:.2f}" for p in row]] for i, (n, row) in enumerate(zip(names, ch["matrix"]))]))  # fmt: skip
     if "pool_accuracy" in ch:
-        out.append(("p", f"The decoder classified {100 * ch['pool_accuracy']:.1f} % of the {ch['windows']} pool windows correctly."))
+        out.append(("p", f"The decoder classified {100 * ch['pool_accuracy']:.1f} % of the {ch['windows']} non-overlapping "
+                         "windows of its held-out pool correctly."))  # fmt: skip
     if "votes" in ch:
         votes = ch["votes"]
         text = (f"Each command is decided by a plurality vote over {votes} decoded window(s) "
                 "(evidence accumulation, as P300 spellers average repetitions; 1 = the paper's one window per command).")  # fmt: skip
         ea = ch.get("expected_accuracy")
         if ea:
-            text += (f" From the {'pool' if ch['kind'] == 'decoder' else 'confusion channel'}'s confusion matrix the exact per-command accuracy (executed = intended, "
+            basis = ("exactly, over every recording and start the channel can pick" if ch.get("vote_mode") == "consecutive"
+                     else f"from the {'pool' if ch['kind'] == 'decoder' else 'confusion channel'}'s confusion matrix")  # fmt: skip
+            text += (f" Computed {basis}, the per-command accuracy (executed = intended, "
                      f"mean over the four actions) is {100 * ea['one_window_mean']:.1f} % with one window and "
                      f"{100 * ea['mean']:.1f} % with {votes} (per action: "
                      + ", ".join(f"{100 * x:.1f} %" for x in ea["per_action"]) + ").")  # fmt: skip
+            modes = ea.get("by_vote_mode")
+            if modes and votes > 1:
+                text += (f" With {votes} votes over consecutive windows of one recording (as an online decoder votes) "
+                         f"it is {100 * modes['consecutive']:.1f} %; over independently picked windows "
+                         f"{100 * modes['independent']:.1f} % (this run: {ch.get('vote_mode')}).")  # fmt: skip
         out.append(("p", text))
     if ch.get("executed", {}).get("rate") is not None:
         e = ch["executed"]
