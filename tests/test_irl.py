@@ -174,3 +174,30 @@ def test_q_learning_guided_by_the_experts(world: eirl.GridWorld) -> None:
     assert path[-1] == 63 and eirl.path_risk(world.map, path) == 4.0
     with pytest.raises(eirl.InvalidInputError, match="λ"):
         eirl.q_learning(world, episodes=10, guide=demos, lam=1.5)
+
+
+def test_eirl_plan_binds_the_core_planner(world: eirl.GridWorld) -> None:
+    """``eirl.eirl_plan`` (eirl_irl::eirl_plan): the reward wᵀφ from ``w`` equals the same reward
+    given per state (one-hot features make wᵀφ(s) = w_s exactly), and ``q_learning(guide=...)``
+    is the same planner."""
+    demos = eirl.Demonstrations.from_actions(world, EXPERTS)
+    r = eirl.apprenticeship(world, demos).state_reward()
+    onehot = eirl.one_hot_features(world.map)
+    by_w = eirl.eirl_plan(world, demos, lam=0.5, w=r, features=onehot, episodes=3_000, seed=4)
+    by_r = eirl.eirl_plan(world, demos, lam=0.5, state_reward=r, episodes=3_000, seed=4)
+    shim = eirl.q_learning(world, episodes=3_000, state_reward=r, guide=demos, lam=0.5, seed=4)
+    assert np.array_equal(by_w.q, by_r.q) and np.array_equal(by_r.q, shim.q)
+    assert by_r.successes == shim.successes and by_r.steps == shim.steps
+    # The default six features with the apprenticeship's w: its own state reward.
+    res = eirl.apprenticeship(world, demos)
+    six = eirl.eirl_plan(world, demos, lam=0.5, w=res.w, episodes=3_000, seed=4)
+    assert np.array_equal(six.q, eirl.eirl_plan(world, demos, lam=0.5, state_reward=res.state_reward(),
+                                                episodes=3_000, seed=4).q)  # fmt: skip
+    with pytest.raises(eirl.InvalidInputError, match="not both"):
+        eirl.eirl_plan(world, demos, w=r, state_reward=r)
+    with pytest.raises(eirl.InvalidInputError, match="only used with w"):
+        eirl.eirl_plan(world, demos, features=onehot)
+    with pytest.raises(eirl.InvalidInputError, match="λ"):
+        eirl.eirl_plan(world, demos, lam=-0.1, episodes=10)
+    with pytest.raises(eirl.InvalidInputError):
+        eirl.eirl_plan(world, demos, w=[1.0, 2.0], episodes=10)
