@@ -34,7 +34,7 @@ bench-test: ## run every criterion bench once, as a test
 venv: $(VENV)/.ok
 $(VENV)/.ok: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PIP) install "maturin>=1.7,<2"
+	$(PIP) install "maturin>=1.9.4,<2"
 	touch $@
 
 build: venv ## build the release wheel and install it with its dependencies (no extras) into .venv

@@ -1,5 +1,7 @@
 //! Grid-world benches: env steps per second on the 8×8 map with wind 0.1 (the figure
-//! `benches/python/bench_env.py` compares with Gymnasium's `FrozenLake-v1`), exact-model building
+//! `benches/python/bench_env.py` compares with Gymnasium's `FrozenLake-v1`), beside the peer
+//! `model_draw` (the same episode loop drawing `s'` with one uniform from the model's row, as
+//! `Env::step` did before it stepped through the move-then-push sampler), exact-model building
 //! from 64×64 to 1024×1024, and 1024×1024 random-map generation.
 //!
 //! Run: `cargo bench -p eirl-benches --bench gridworld -- --noplot`.
@@ -7,6 +9,8 @@
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use eirl_benches::quick_group;
 use eirl_gridworld::{Dynamics, GridMap, GridWorld, RewardSchedule, TransitionModel, WorldParams};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
 
 /// Steps per measured iteration of the env bench.
@@ -51,6 +55,27 @@ fn run_steps(world: &GridWorld, seed: u64) -> f64 {
     total
 }
 
+/// The peer of [`run_steps`]: the same loop, `s'` drawn with one uniform by inverse CDF over the
+/// model's row (no push reported), reward and termination as the env computes them.
+fn run_model_draws(world: &GridWorld, seed: u64) -> f64 {
+    let (map, model) = (world.map(), world.model());
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut policy = XorShift(seed | 1);
+    let (mut s, mut steps, mut total) = (map.start(), 0, 0.0);
+    for _ in 0..STEPS {
+        let a = (policy.next() >> 62) as usize;
+        let (s_next, p) = model.sample_with_prob(s, a, rng.random());
+        total += world.reward(s, s_next);
+        black_box(p);
+        steps += 1;
+        s = s_next;
+        if map.is_terminal(s) || steps >= world.max_steps() {
+            (s, steps) = (map.start(), 0);
+        }
+    }
+    total
+}
+
 fn env_steps(c: &mut Criterion) {
     let mut group = quick_group(c, "gridworld/env_step_8x8");
     group.throughput(Throughput::Elements(STEPS));
@@ -65,6 +90,12 @@ fn env_steps(c: &mut Criterion) {
             b.iter(|| {
                 seed += 1;
                 black_box(run_steps(&world, seed))
+            })
+        });
+        group.bench_function(format!("{name}/model_draw"), |b| {
+            b.iter(|| {
+                seed += 1;
+                black_box(run_model_draws(&world, seed))
             })
         });
     }

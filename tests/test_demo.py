@@ -87,19 +87,32 @@ def check_report(out: Path, results: dict[str, Any]) -> None:
     html = (out / "report.html").read_text()
     for title in ("Table 1", "Table 2", "Table 3"):
         assert title in md and title in html
-    # Every method's Table 3 row carries the numbers of results.json.
-    table3 = md[md.index("## Table 3") :].split("###")[0]
+    # Every method's rows of Table 3 (3a: greedy path, 3b: exact under wind) carry the numbers of
+    # results.json.
+    table3a = md[md.index("### Table 3a") :].split("###")[1]
+    table3b = md[md.index("### Table 3b") :].split("\n## ")[0]
     for m in results["methods"].values():
         g = m["greedy"]
         label = m["label"] + ("" if g["reached_goal"] else " (no goal)")
-        row = next(line for line in table3.splitlines() if line.startswith(f"| {label} |"))
+        row = next(line for line in table3a.splitlines() if line.startswith(f"| {label} |"))
         cells = [c.strip() for c in row.strip("|").split("|")]
         assert cells[1] == str(g["steps"]) and cells[2] == f"{g['risk']:g}"
         assert cells[3] == f"{g['risk_per_cell']:.3f}"
         red = m["risk_reduction_vs_q_learning_pct"]["greedy"]
         assert cells[4] == ("n/a" if red is None else f"{red:.1f} %")
         e = m["wind"]["0.2"]["exact"]
-        assert f"{e['success_rate']:.3f}" in cells and f"{e['mean_risk']:.2f}" in cells
+        row = next(line for line in table3b.splitlines() if line.startswith(f"| {m['label']} | 0.2 |"))
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[2] == f"{e['success_rate']:.3f}" and cells[5] == f"{e['mean_risk']:.2f}"
+        red = m["risk_reduction_vs_q_learning_pct"]["wind"]["0.2"]
+        assert cells[6] == ("n/a" if red is None else f"{red:.1f} %")
+    # The result and the paths figure come first, the Monte-Carlo table last.
+    head = results["methods"][results["headline"]]
+    first = md[: md.index("**Command channel")]
+    assert head["label"] in first and f"R = {head['greedy']['risk']:g}" in first and "(paths.png)" in first
+    assert md.rindex("## ") == md.index("## Table 3 under wind, from seeded Monte-Carlo rollouts")
+    # No table is wider than the Monte-Carlo table's ten columns (Table 3 had 17).
+    assert max(len(line.split("|")) - 2 for line in md.splitlines() if line.startswith("|")) <= 10
     a = results["apprenticeship"]
     assert f"status **{a['status']}** after {a['iterations']} iterations" in md
     assert f"**Command channel: {results['channel']['kind']}.**" in md

@@ -69,7 +69,7 @@ def test_spaces_and_defaults() -> None:
     assert obs == 0 and info == {"prob": 1.0}
     obs, reward, terminated, truncated, info = env.step(2)
     assert (obs, reward, terminated, truncated) == (1, 0.0, False, False)
-    assert info == {"prob": 1.0, "deviated": False}
+    assert info == {"prob": 1.0, "deviated": False, "pushed": None}
     env.close()
 
 

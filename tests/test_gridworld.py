@@ -325,3 +325,46 @@ def test_pickle_round_trip() -> None:
     np.testing.assert_array_equal(back.transition_matrix(), world.transition_matrix())
     # The default step limit stays a default (not frozen to its value).
     assert pickle.loads(pickle.dumps(eirl.GridWorld(m8()))).max_steps == 200
+
+
+def test_sample_step_follows_the_transition_model() -> None:
+    # the binding's move-then-push sampler against the exact model: chi-square per (s, a) over
+    # seeded draws, generous bound; the push it reports moves the agent from `moved` to `next`
+    world = eirl.GridWorld(eirl.GridMap.builtin("4x4"), is_slippery=True, success_rate=0.6, wind=0.3)
+    t = world.transition_matrix()
+    grid = world.map
+    draws = 3000
+    for s, a in [(0, 2), (5, 1), (6, 3), (9, 0), (14, 2)]:
+        counts = np.zeros(world.n_states)
+        for seed in range(draws):
+            nxt, moved, pushed = world.sample_step(s, a, seed)
+            counts[nxt] += 1
+            if pushed is None:
+                assert nxt == moved
+            else:
+                (r0, c0), (r1, c1) = grid.coords(moved), grid.coords(nxt)
+                assert (r1 - r0, c1 - c0) == {0: (0, -1), 1: (1, 0), 2: (0, 1), 3: (-1, 0)}[pushed]
+        p = t[s, a]
+        assert counts[p == 0].sum() == 0, f"({s}, {a}) drew a state the model cannot reach"
+        expected = draws * p[p > 0]
+        chi2 = float(((counts[p > 0] - expected) ** 2 / expected).sum())
+        dof = int((p > 0).sum()) - 1
+        assert chi2 <= dof + 8 * np.sqrt(2 * dof) + 4, f"({s}, {a}): chi2 {chi2:.1f} with {dof} dof"
+    with pytest.raises(eirl.InvalidInputError):
+        world.sample_step(16, 0, 0)
+    with pytest.raises(eirl.InvalidInputError):
+        world.sample_step(0, 4, 0)
+
+
+def test_step_reports_the_wind_push() -> None:
+    world = eirl.GridWorld(eirl.GridMap.builtin("8x8"), wind=1.0)
+    world.reset(seed=3)
+    seen = set()
+    for _ in range(200):
+        world.reset()
+        obs, _, _, _, info = world.step(2)  # RIGHT to state 1, then always pushed (maybe into the border)
+        assert (info["pushed"] is None) == (obs == 1) == (not info["deviated"])
+        if info["pushed"] is not None:
+            assert obs == {0: 0, 1: 9, 2: 2, 3: 1}[info["pushed"]]
+            seen.add(info["pushed"])
+    assert seen == {0, 1, 2}  # UP from row 0 stays put, so it is no push

@@ -93,16 +93,36 @@ def DEMOS(path: Path) -> None:  # noqa: N802 (a constant-like setup callable)
     path.write_bytes(_demos_bytes())
 
 
+def _mcap_bytes(trials: list[tuple[dict[str, object], list[dict[str, object]], int]]) -> bytes:
+    """An MCAP file of ``(metadata, steps, n_steps)`` trials on the channels of
+    :meth:`eirl.Demonstrations.save`, written with the independent ``mcap`` package: files that
+    ``eirl`` itself refuses to write (steps the map cannot produce, counts that lie)."""
+    import io
+
+    from mcap.writer import Writer
+
+    buf = io.BytesIO()
+    writer = Writer(buf)
+    writer.start()
+    channel = {
+        topic: writer.register_channel(topic, "json", writer.register_schema(name, "jsonschema", b"{}"))
+        for topic, name in (("/eirl/episode", "eirl.Episode"), ("/eirl/step", "eirl.Step"))
+    }
+    time = 0
+    for episode, (meta, steps, n_steps) in enumerate(trials):
+        records = [("/eirl/episode", {"episode": episode, **meta, "n_steps": n_steps})]
+        records += [("/eirl/step", {"episode": episode, "t": t, **st}) for t, st in enumerate(steps)]
+        for topic, payload in records:
+            writer.add_message(channel[topic], log_time=time, data=json.dumps(payload).encode(), publish_time=time)
+            time += 1
+    writer.finish()
+    return buf.getvalue()
+
+
 def _claims_2_40_steps() -> bytes:
     """A small MCAP file whose 2000 episode records each claim 2**40 steps (and hold none)."""
-    from eirl import record
-
-    class Claims(list):  # type: ignore[type-arg]
-        def __len__(self) -> int:
-            return 2**40
-
     meta = {"operator": "x", "trial": 0, "wind": 0.0}
-    return record.mcap_bytes([(meta, Claims())] * 2000)
+    return _mcap_bytes([(meta, [], 2**40)] * 2000)
 
 
 def _model_with_action(action: int) -> bytes:
@@ -310,11 +330,9 @@ CASES: list[Case] = [
 
 def _write_impossible(path: Path) -> None:
     """A demonstration set on the 8x8 whose one step jumps from the start to the goal."""
-    from eirl import record
-
     meta = {"operator": "x", "trial": 0, "wind": 0.0}
     step = {"s": 0, "a": 2, "s_next": 63, "wind_pushed": False}
-    path.write_bytes(record.mcap_bytes([(meta, [step])]))
+    path.write_bytes(_mcap_bytes([(meta, [step], 1)]))
 
 
 CHILD_CLI = """

@@ -78,3 +78,57 @@ def test_invalid_trajectories_from_a_foreign_map(tmp_path: Path) -> None:
     small = eirl.GridWorld(eirl.GridMap.builtin("4x4"))
     with pytest.raises(eirl.DemonstrationError, match="trajectory 0, step 3"):
         demos.validate(small)
+
+
+#: The trials in ``fixtures/record-python-writer.mcap``, written by the plain (unchunked) MCAP
+#: writer ``eirl record`` had before it used :meth:`eirl.Demonstrations.from_steps`.
+RECORDED = [
+    (
+        {"operator": "ana", "trial": 0, "wind": 0.0, "seed": 0},
+        [{"s": 0, "a": 2, "s_next": 1, "wind_pushed": False}, {"s": 1, "a": 2, "s_next": 2, "wind_pushed": False}],
+    ),
+    (
+        {"operator": "ana", "trial": 1, "wind": 0.3, "seed": 1},
+        [
+            {"s": 0, "a": 1, "s_next": 9, "wind_pushed": True, "intended": 1, "window": 17, "decoded": 3, "votes": 5},
+            {"s": 9, "a": 2, "s_next": 10, "wind_pushed": False, "intended": 0, "window": 4, "decoded": 0},
+        ],
+    ),
+]
+
+
+def _full(step: dict[str, object]) -> dict[str, object]:
+    return {"intended": None, "window": None, "decoded": None, "votes": None, **step}
+
+
+def test_files_of_the_former_python_writer_still_load() -> None:
+    demos = eirl.Demonstrations.load(Path(__file__).parent / "fixtures" / "record-python-writer.mcap")
+    assert len(demos) == len(RECORDED)
+    for i, (meta, steps) in enumerate(RECORDED):
+        assert demos.metadata(i) == dict(meta, n_steps=len(steps), wind_pushed=any(st["wind_pushed"] for st in steps))
+        assert demos.steps(i) == [_full(st) for st in steps]
+    demos.validate(eirl.GridWorld(eirl.GridMap.builtin("8x8"), wind=0.3))
+
+
+def test_from_steps_builds_what_load_reads_and_checks_the_steps(tmp_path: Path) -> None:
+    world = eirl.GridWorld(eirl.GridMap.builtin("8x8"), wind=0.3)
+    demos = eirl.Demonstrations.from_steps(world, RECORDED)
+    demos.save(tmp_path / "d.mcap")
+    back = eirl.Demonstrations.load(tmp_path / "d.mcap")
+    old = eirl.Demonstrations.load(Path(__file__).parent / "fixtures" / "record-python-writer.mcap")
+    for i in range(len(RECORDED)):
+        assert back.steps(i) == demos.steps(i) == old.steps(i)
+        assert back.metadata(i) == demos.metadata(i) == old.metadata(i)
+    calm = eirl.GridWorld(eirl.GridMap.builtin("8x8"))
+    with pytest.raises(eirl.DemonstrationError, match="trajectory 1"):
+        eirl.Demonstrations.from_steps(calm, RECORDED)  # the push is impossible without wind
+    with pytest.raises(eirl.InvalidInputError, match="trajectory 0 step 1 lacks `s_next`"):
+        eirl.Demonstrations.from_steps(world, [(RECORDED[0][0], [RECORDED[0][1][0], {"s": 1, "a": 2}])])
+    with pytest.raises(eirl.InvalidInputError, match="`a` = 300 does not fit"):
+        eirl.Demonstrations.from_steps(world, [(RECORDED[0][0], [dict(RECORDED[0][1][0], a=300)])])
+    with pytest.raises(eirl.DemonstrationError, match="trajectory 0"):
+        eirl.Demonstrations.from_steps(world, [(RECORDED[0][0], [dict(RECORDED[0][1][0], a=7)])])
+    with pytest.raises(eirl.InvalidInputError, match="trajectory 0 lacks `wind`"):
+        eirl.Demonstrations.from_steps(world, [({"operator": "x", "trial": 0}, RECORDED[0][1])])
+    with pytest.raises(eirl.DemonstrationError):
+        eirl.Demonstrations.from_steps(world, [])

@@ -236,16 +236,11 @@ def test_corrupt_decoder_model_is_a_one_line_error(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.safetensors"]
 
 
-@pytest.mark.parametrize("rust", [True, False])
-def test_channel_routes_intended_actions_through_the_decoder(rust: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_channel_routes_intended_actions_through_the_decoder() -> None:
     import numpy as np
 
     from eirl.record import Channel
 
-    if not rust:  # the pure-Python route, used when the extension has no DecoderChannel
-        monkeypatch.delattr(eirl, "DecoderChannel", raising=False)
-    elif not hasattr(eirl, "DecoderChannel"):
-        pytest.skip("eirl.DecoderChannel is not built into this extension")
     decoder = eirl.Decoder.load(FIXTURE_MODEL)
     rng = np.random.default_rng(0)
     windows = np.round(np.cumsum(rng.normal(0, 20, size=(40, decoder.window)), axis=1)).astype(np.float32)

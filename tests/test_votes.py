@@ -115,8 +115,8 @@ def test_demo_records_votes_and_accuracy(tmp_path: Path) -> None:
     assert main(["demo", "--out", str(tmp_path / "bad"), "--quiet", "--votes", "0"]) != 0
 
 
-def test_record_channel_votes(monkeypatch: pytest.MonkeyPatch) -> None:
-    from eirl.record import Channel, RecordError
+def test_record_channel_votes() -> None:
+    from eirl.record import Channel
 
     decoder = eirl.Decoder.load(FIXTURE_MODEL)
     rng = np.random.default_rng(0)
@@ -127,6 +127,3 @@ def test_record_channel_votes(monkeypatch: pytest.MonkeyPatch) -> None:
         executed, window, decoded = channel.send(intended)
         assert decoder.action(int(labels[window])) == intended  # the first window: of the intended class
         assert executed == decoder.action(decoded)
-    monkeypatch.delattr(eirl, "DecoderChannel", raising=False)
-    with pytest.raises(RecordError, match="--votes 3"):
-        Channel(decoder, windows, labels, seed=3, votes=3)

@@ -35,6 +35,7 @@ from ._eirl import (
     epic,
     evd,
     evaluate,
+    expert_policy,
     expert_set,
     default_features,
     feature_expectations,
@@ -50,6 +51,7 @@ from ._eirl import (
     simulate_operators,
     soft_value_iteration,
     state_occupancy,
+    state_reward,
     wnfg,
 )
 
@@ -85,6 +87,7 @@ __all__ = [
     "epic",
     "evd",
     "evaluate",
+    "expert_policy",
     "expert_set",
     "default_features",
     "feature_expectations",
@@ -100,6 +103,7 @@ __all__ = [
     "simulate_operators",
     "soft_value_iteration",
     "state_occupancy",
+    "state_reward",
     "wnfg",
     "transfer",
     "TransferResult",

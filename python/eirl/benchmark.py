@@ -615,7 +615,7 @@ def run(args: argparse.Namespace) -> int:
     specs = expand_maps(args.maps)
     check_train_maps(specs, args.train_maps, args.method)
     stages.check_out_dir(args.out, args.force)  # before the long run, not after
-    source = stages.load_map(args.source_map)
+    source = eirl.GridMap.load(args.source_map)
     demos = stages.load_demos(args.demos, eirl.GridWorld(source)) if args.demos is not None else None
     decoder = None
     if not args.no_channels:

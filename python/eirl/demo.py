@@ -37,13 +37,25 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 import eirl
 
 from . import stages
+from .results import (
+    ChannelInfo,
+    Context,
+    DemoSummary,
+    IrlComparison,
+    MethodResult,
+    QualifiedSummary,
+    Results,
+    RiskReduction,
+    RolloutsInfo,
+    Spread,
+)
 
 #: Embedded defaults of the demo (method.md §8 and §10; the paper's protocol).
 DEFAULTS: dict[str, Any] = {
@@ -317,21 +329,14 @@ def expected_accuracy(info: dict[str, Any], rows: np.ndarray, votes: int, tie_no
 # ---- the pipeline ----------------------------------------------------------------------------
 
 
-def cells_risk(grid: eirl.GridMap, states: list[int]) -> float:
-    """The risk R of the cells a trajectory occupied (method.md §7), wind pushes included (a
-    push can move the agent diagonally, which ``eirl.path_risk`` rejects as a path)."""
-    levels = grid.risk_levels().ravel()
-    return float(sum(2 * int(levels[s]) for s in states))
-
-
-def demos_summary(grid: eirl.GridMap, demos: eirl.Demonstrations) -> dict[str, Any]:
+def demos_summary(grid: eirl.GridMap, demos: eirl.Demonstrations) -> DemoSummary:
     """Counts, steps and risks of a demonstration set."""
     steps, risks, goal, pushed = [], [], 0, 0
     for i in range(len(demos)):
         states = demos.states(i)
         meta = demos.metadata(i)
         steps.append(meta["n_steps"])
-        risks.append(cells_risk(grid, states))
+        risks.append(grid.occupancy_risk(states))
         goal += states[-1] in grid.goals
         pushed += bool(meta["wind_pushed"])
     return {
@@ -361,27 +366,18 @@ def qualify(
     rule used is recorded; with no trajectory at the goal there is nothing to learn from (error).
     The rule is ``eirl.expert_set`` (Rust, shared with ``eirl transfer``); this adds the report's note."""
     need = DEFAULTS["min_qualified"]
-    goals = set(world.map.goals)
-    if not any(demos.states(i)[-1] in goals for i in range(len(demos))):
-        raise ValueError(
-            f"none of the {len(demos)} trajectories reached the goal: the command channel is too noisy "
-            "to demonstrate anything (see the decoder's confusion matrix)"
-        )
-    chosen, rule, strict, learn_world = eirl.expert_set(world, demos, need)
+    chosen, rule, strict, learn_world, at_goal, calm = eirl.expert_set(world, demos, need)
     info: dict[str, Any] = {"strict": strict, "min_qualified": need}
     if rule == "strict":
         return chosen, dict(info, rule="strict: goal, no wind push, shortest length"), world
-    # The counts the note names (the rule itself is eirl_irl::expert_set's).
-    at_goal = [i for i in range(len(demos)) if demos.states(i)[-1] in goals]
-    calm = [i for i in at_goal if not demos.metadata(i)["wind_pushed"]]
     cut = max(len(chosen.states(i)) - 1 for i in range(len(chosen)))
     why = f"only {strict} trajectories met the strict rule (fewer than {need})"
     if rule == "relaxed_calm":
         note = (f"{why}: the expert set is the {len(chosen)} shortest ({cut} steps or fewer) of the "
-                f"{len(calm)} trajectories that reached the goal with no wind push")  # fmt: skip
+                f"{calm} trajectories that reached the goal with no wind push")  # fmt: skip
         return chosen, dict(info, rule="relaxed: goal, no wind push, shortest observed", note=note), world
-    note = (f"{why} and {len(calm)} reached the goal unpushed: the expert set is the {len(chosen)} shortest "
-            f"({cut} steps or fewer) of the {len(at_goal)} trajectories that reached the goal, wind pushes "
+    note = (f"{why} and {calm} reached the goal unpushed: the expert set is the {len(chosen)} shortest "
+            f"({cut} steps or fewer) of the {at_goal} trajectories that reached the goal, wind pushes "
             f"included, learned on the world with wind {learn_world.wind:g}")  # fmt: skip
     return chosen, dict(info, rule="relaxed: goal, shortest observed", note=note), learn_world
 
@@ -412,7 +408,7 @@ def reduction(base: float, value: float) -> float | None:
     return 100.0 * (base - value) / base if base > 0 else None
 
 
-def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], dict[str, Any]]:
+def pipeline(args: argparse.Namespace, log: Progress) -> tuple[Results, dict[str, Any]]:
     """Runs every stage; returns the results (JSON-ready) and the objects the writers need."""
     if not 0.0 <= args.wind <= 1.0:
         raise ValueError(f"--wind {args.wind} is not a probability in [0, 1]")
@@ -420,7 +416,7 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
         raise ValueError(f"--episodes must be positive and --rollouts >= 0 (got {args.episodes}, {args.rollouts})")
     if args.votes < 1:
         raise ValueError(f"--votes {args.votes} must be at least 1")
-    grid = stages.load_map(DEFAULTS["map"])
+    grid = eirl.GridMap.load(DEFAULTS["map"])
     world = eirl.GridWorld(grid)
     seed = args.seed
     bonn = args.bonn if args.bonn is not None else (Path(os.environ["EIRL_BONN_DIR"]) if os.environ.get("EIRL_BONN_DIR") else None)
@@ -429,7 +425,8 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
         DEFAULTS, wind=args.wind, seed=seed, episodes=args.episodes, rollouts=args.rollouts, votes=args.votes, irl=irl
     )
     settings["q_learning"] = stages.q_settings(args.episodes, seed)
-    results: dict[str, Any] = {"eirl_version": eirl.__version__, "settings": settings}
+    # Built key by key in results.json's order; the schema is eirl.results.Results.
+    results: Results = {"eirl_version": eirl.__version__, "settings": settings}  # type: ignore[typeddict-item]
     results["map"] = {"name": DEFAULTS["map"], "rows": grid.to_rows(), "risk_levels": grid.risk_levels().tolist()}
 
     decoder_path = find_decoder(args.decoder)
@@ -443,7 +440,7 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
     else:
         kind = args.channel
         channel, info = build_channel(kind, bonn, decoder_path, seed, log, args.votes)
-        results["channel"] = info
+        results["channel"] = cast(ChannelInfo, info)
         log(f"channel: {info['kind']}")
         log(f"simulating {DEFAULTS['operators']} operators x {DEFAULTS['trials']} trials (wind {args.wind})")
         demos = eirl.simulate_operators(
@@ -462,8 +459,8 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
         results["channel"]["executed"] = channel_stats(demos)
         source = "simulated operators"
     qualified, rule, learn_world = qualify(world, demos)
-    results["demonstrations"] = dict(demos_summary(grid, demos), source=source, file="demonstrations.mcap")
-    results["qualified"] = dict(demos_summary(grid, qualified), file="qualified.mcap", **rule)
+    results["demonstrations"] = DemoSummary(**demos_summary(grid, demos), source=source, file="demonstrations.mcap")
+    results["qualified"] = cast(QualifiedSummary, dict(demos_summary(grid, qualified), file="qualified.mcap", **rule))
     log(f"{len(qualified)} of {len(demos)} trajectories qualified ({rule['rule']})")
 
     ap = DEFAULTS["apprenticeship"]
@@ -478,7 +475,7 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
         results["irl_comparison"] = irl_comparison(grid, {"max-margin": learned, "mce": mce})
         reward = np.asarray(mce["state_reward"])
 
-    policies: dict[str, np.ndarray] = {"experts": stages.expert_policy(grid, qualified)}
+    policies: dict[str, np.ndarray] = {"experts": eirl.expert_policy(learn_world, qualified)}
     method_settings: dict[str, dict[str, Any]] = {
         "experts": {"kind": "the qualified demonstrations' most frequent action per visited state, A* elsewhere"}
     }
@@ -503,19 +500,17 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
 
     log(f"evaluating {len(policies)} policies under wind {', '.join(f'{w:g}' for w in DEFAULTS['winds'])} "
         f"(exact and {args.rollouts} rollouts)")  # fmt: skip
-    methods: dict[str, Any] = {}
-    for key, pol in policies.items():
-        ev = stages.evaluate_policy(grid, pol, DEFAULTS["winds"], args.rollouts, seed)
-        methods[key] = dict(label=LABELS[key], settings=method_settings[key], policy=pol.tolist(), **ev)
-    base = methods["q_learning"]
-    for m in methods.values():
-        both = m["greedy"]["reached_goal"] and base["greedy"]["reached_goal"]
-        m["risk_reduction_vs_q_learning_pct"] = {
-            "greedy": reduction(base["greedy"]["risk"], m["greedy"]["risk"]) if both else None,
-            "wind": {
-                w: reduction(base["wind"][w]["exact"]["mean_risk"], e["exact"]["mean_risk"]) for w, e in m["wind"].items()
-            },
-        }
+    evaluated = {key: stages.evaluate_policy(grid, pol, DEFAULTS["winds"], args.rollouts, seed) for key, pol in policies.items()}
+    base = evaluated["q_learning"]
+    methods: dict[str, MethodResult] = {}
+    for key, ev in evaluated.items():
+        both = ev["greedy"]["reached_goal"] and base["greedy"]["reached_goal"]
+        red = RiskReduction(
+            greedy=reduction(base["greedy"]["risk"], ev["greedy"]["risk"]) if both else None,
+            wind={w: reduction(base["wind"][w]["exact"]["mean_risk"], e["exact"]["mean_risk"]) for w, e in ev["wind"].items()},
+        )
+        methods[key] = MethodResult(label=LABELS[key], settings=method_settings[key], policy=policies[key].tolist(),
+                                    greedy=ev["greedy"], wind=ev["wind"], risk_reduction_vs_q_learning_pct=red)  # fmt: skip
     results["methods"] = methods
     log(f"the map in context: A* over the 24 move orders, shaped Q-learning over {SHAPED_SEEDS} seeds")
     results["context"] = map_context(grid, qs)
@@ -524,11 +519,11 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[dict[str, Any], d
     return results, {"grid": grid, "world": world, "demos": demos, "qualified": qualified, "policies": policies}
 
 
-def irl_comparison(grid: eirl.GridMap, learned: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+def irl_comparison(grid: eirl.GridMap, learned: dict[str, Any]) -> dict[str, IrlComparison]:
     """Per IRL method: status, iterations, ‖μ_E − μ‖ and the greedy path of its learned policy
     on the wind-free map (steps, risk, whether it reached the goal)."""
     world = eirl.GridWorld(grid)
-    out: dict[str, dict[str, Any]] = {}
+    out: dict[str, IrlComparison] = {}
     for name, rec in learned.items():
         path = stages.greedy_path(world, np.asarray(rec["policy"]))
         out[name] = {
@@ -537,7 +532,7 @@ def irl_comparison(grid: eirl.GridMap, learned: dict[str, dict[str, Any]]) -> di
             "distance": rec["distance"],
             "w": rec["w"],
             "steps": len(path) - 1,
-            "risk": cells_risk(grid, path),
+            "risk": grid.occupancy_risk(path),
             "reached_goal": path[-1] in grid.goals,
             "path": path,
         }
@@ -591,7 +586,7 @@ def risk_neutral_control(
     }
 
 
-def map_context(grid: eirl.GridMap, qs: dict[str, Any]) -> dict[str, Any]:
+def map_context(grid: eirl.GridMap, qs: dict[str, Any]) -> Context:
     """What tie-breaking alone does on this map: A*'s path risk over all 24 move orders, shaped
     Q-learning's over :data:`SHAPED_SEEDS` seeds, and the number of shortest paths."""
     from itertools import permutations
@@ -610,7 +605,7 @@ def map_context(grid: eirl.GridMap, qs: dict[str, Any]) -> dict[str, Any]:
         shaped.append({"seed": settings["seed"], "steps": len(path) - 1, "reached_goal": reached,
                        "risk": eirl.path_risk(grid, path)})  # fmt: skip
 
-    def spread(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    def spread(rows: list[dict[str, Any]]) -> Spread:
         risks = [r["risk"] for r in rows if r.get("reached_goal", True)]
         if not risks:
             return {"runs": rows, "min": None, "mean": None, "max": None}
@@ -648,7 +643,7 @@ def decoder_cv(decoder_path: Path | None) -> dict[str, Any] | None:
     return {"source": str(decoder_path), "tables": tables, "model_rate": rate}
 
 
-def write_outputs(out_dir: Path, results: dict[str, Any], objs: dict[str, Any], seed: int, log: Progress) -> None:
+def write_outputs(out_dir: Path, results: Results, objs: dict[str, Any], seed: int, log: Progress) -> None:
     """Every file of the output folder, into ``out_dir`` (a fresh folder)."""
     from . import report
 
@@ -663,7 +658,7 @@ def write_outputs(out_dir: Path, results: dict[str, Any], objs: dict[str, Any], 
     for key, pol in objs["policies"].items():
         d = eirl.rollout_demonstrations(windy, pol, seeds, operator=key)
         d.save(roll / f"{key}.mcap")
-    results["rollouts"] = {"folder": "rollouts", "per_method": n, "wind": wind, "seeds": seeds}
+    results["rollouts"] = RolloutsInfo(folder="rollouts", per_method=n, wind=wind, seeds=seeds)
     results["seconds_pipeline"] = log.elapsed()
     log("figures and report")
     report.write(out_dir, results, objs["grid"])

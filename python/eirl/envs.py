@@ -74,7 +74,8 @@ class WindyFrozenLakeEnv(gym.Env[Any, Any]):
 
     Observations and actions are ``Discrete``: state ``row * cols + col``; actions
     ``0 LEFT, 1 DOWN, 2 RIGHT, 3 UP``. ``info`` holds ``prob`` (the model probability of the
-    transition) and, after a step, ``deviated`` (a slip or a wind push moved the agent elsewhere).
+    transition) and, after a step, ``deviated`` (a slip or a wind push moved the agent elsewhere)
+    and ``pushed`` (the direction the wind pushed it after its move, or None).
 
     Seeding: ``reset(seed=s)`` seeds ``np_random`` with ``s`` and the Rust random stream with a
     number drawn from it, so the same seed gives the same episode; ``reset()`` without a seed

@@ -18,12 +18,9 @@ keys are read from it byte by byte (escape sequences included), so sessions can 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import select
-import struct
 import sys
-import tempfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,7 +41,6 @@ KEYS: dict[str, int] = {
 #: Arrow escape sequences (normal and application cursor mode) → key name.
 ARROWS = {b"A": "up", b"B": "down", b"C": "right", b"D": "left"}
 ARROW_GLYPH = {LEFT: "←", DOWN: "↓", RIGHT: "→", UP: "↑"}
-ACTION_LETTER = "LDRU"
 
 
 class RecordError(ValueError):
@@ -137,28 +133,8 @@ class Channel:
     def __post_init__(self) -> None:
         if self.decoder is None or self.windows is None or self.labels is None:
             return
-        make = getattr(eirl, "DecoderChannel", None)
-        if make is not None:  # the Rust channel of the pipeline
-            self._send = make(self.decoder, self.windows, self.labels, seed=self.seed, votes=self.votes).send
-            return
-        if self.votes != 1:
-            raise RecordError(f"--votes {self.votes} needs the Rust DecoderChannel (eirl._eirl)")
-        decoder, windows, labels = self.decoder, self.windows, self.labels
-        by_action: dict[int, np.ndarray] = {
-            a: np.flatnonzero(np.isin(labels, [c for c in range(decoder.classes) if decoder.action(c) == a]))
-            for a in range(4)
-        }
-        for a, pool in by_action.items():
-            if pool.size == 0:
-                raise RecordError(f"no EEG window of a class mapped to action {ACTION_LETTER[a]}")
-        rng = np.random.default_rng(self.seed)
-
-        def send(intended: int) -> tuple[int, int, int]:
-            i = int(rng.choice(by_action[intended]))
-            decoded = decoder.predict(windows[i])
-            return decoder.action(decoded), i, decoded
-
-        self._send = send
+        # The pipeline's Rust channel: the same draws as ``eirl demo``'s decoder channel.
+        self._send = eirl.DecoderChannel(self.decoder, self.windows, self.labels, seed=self.seed, votes=self.votes).send
 
     def send(self, intended: int) -> tuple[int, int | None, int | None]:
         """The executed action, the EEG window id and the decoded class of one key press."""
@@ -169,25 +145,6 @@ class Channel:
 
 
 # ---- the session -------------------------------------------------------------------------------
-
-
-def intended_state(grid: eirl.GridMap, s: int, a: int) -> int:
-    """The state a move ``a`` from ``s`` aims at (clipped at the border)."""
-    r, c = grid.coords(s)
-    dr, dc = {LEFT: (0, -1), DOWN: (1, 0), RIGHT: (0, 1), UP: (-1, 0)}[a]
-    r = min(max(r + dr, 0), grid.rows - 1)
-    c = min(max(c + dc, 0), grid.cols - 1)
-    return r * grid.cols + c
-
-
-def push_direction(grid: eirl.GridMap, aimed: int, landed: int) -> int | None:
-    """The direction wind pushed the agent from ``aimed`` to ``landed`` (None if it did not)."""
-    if aimed == landed:
-        return None
-    (r0, c0), (r1, c1) = grid.coords(aimed), grid.coords(landed)
-    if r1 == r0:
-        return RIGHT if c1 > c0 else LEFT
-    return DOWN if r1 > r0 else UP
 
 
 @dataclass
@@ -237,8 +194,8 @@ class Session:
         intended = KEYS[key]
         executed, window, decoded = self.channel.send(intended)
         s = self.state
-        s_next, _, terminated, truncated, _ = self.world.step(executed)
-        push = push_direction(self.world.map, intended_state(self.world.map, s, executed), s_next)
+        s_next, _, terminated, truncated, info = self.world.step(executed)
+        push = info["pushed"]  # the wind's push, as the world's move-then-push sampler drew it
         step: dict[str, Any] = {"s": s, "a": executed, "s_next": s_next, "wind_pushed": push is not None}
         if window is not None:
             step.update(intended=intended, window=window, decoded=decoded)
@@ -286,70 +243,12 @@ class Session:
 
 # ---- saving ------------------------------------------------------------------------------------
 
-_EPISODE_SCHEMA = (
-    '{"title":"eirl.Episode","type":"object","properties":{"episode":{"type":"integer","minimum":0},'
-    '"operator":{"type":"string"},"trial":{"type":"integer","minimum":0},"wind":{"type":"number"},'
-    '"seed":{"type":"integer","minimum":0},"n_steps":{"type":"integer","minimum":0}},'
-    '"required":["episode","operator","trial","wind","n_steps"]}'
-)
-_STEP_SCHEMA = (
-    '{"title":"eirl.Step","type":"object","properties":{"episode":{"type":"integer","minimum":0},'
-    '"t":{"type":"integer","minimum":0},"s":{"type":"integer","minimum":0},'
-    '"a":{"type":"integer","minimum":0,"maximum":3},"s_next":{"type":"integer","minimum":0},'
-    '"intended":{"type":"integer","minimum":0,"maximum":3},"window":{"type":"integer","minimum":0},'
-    '"decoded":{"type":"integer","minimum":0},"votes":{"type":"integer","minimum":1},'
-    '"wind_pushed":{"type":"boolean"}},'
-    '"required":["episode","t","s","a","s_next","wind_pushed"]}'
-)
-
-
-def _record(opcode: int, body: bytes) -> bytes:
-    return struct.pack("<BQ", opcode, len(body)) + body
-
-
-def _string(text: str) -> bytes:
-    raw = text.encode()
-    return struct.pack("<I", len(raw)) + raw
-
-
-def mcap_bytes(trials: list[tuple[dict[str, Any], list[dict[str, Any]]]]) -> bytes:
-    """A plain (unchunked) MCAP file with the channels and JSON messages of
-    :meth:`eirl.Demonstrations.save`, which :meth:`eirl.Demonstrations.load` reads."""
-    out = [b"\x89MCAP0\r\n", _record(0x01, _string("") + _string("eirl record"))]
-    for sid, (name, schema) in enumerate((("eirl.Episode", _EPISODE_SCHEMA), ("eirl.Step", _STEP_SCHEMA)), 1):
-        out.append(_record(0x03, struct.pack("<H", sid) + _string(name) + _string("jsonschema") + _string(schema)))
-    for cid, topic in enumerate(("/eirl/episode", "/eirl/step"), 1):
-        body = struct.pack("<HH", cid, cid) + _string(topic) + _string("json") + struct.pack("<I", 0)
-        out.append(_record(0x04, body))
-    time, seq = 0, [0, 0]
-
-    def message(channel: int, payload: dict[str, Any]) -> None:
-        nonlocal time
-        data = json.dumps(payload, separators=(",", ":")).encode()
-        out.append(_record(0x05, struct.pack("<HIQQ", channel, seq[channel - 1], time, time) + data))
-        seq[channel - 1] += 1
-        time += 1
-
-    for episode, (meta, steps) in enumerate(trials):
-        message(1, {"episode": episode, **meta, "n_steps": len(steps)})
-        for t, step in enumerate(steps):
-            message(2, {"episode": episode, "t": t, **step})
-    out.append(_record(0x0F, struct.pack("<I", 0)))
-    out.append(_record(0x02, struct.pack("<QQI", 0, 0, 0)))
-    out.append(b"\x89MCAP0\r\n")
-    return b"".join(out)
-
-
 def save(
     trials: list[tuple[dict[str, Any], list[dict[str, Any]]]], world: eirl.GridWorld, out: Path
 ) -> eirl.Demonstrations:
-    """Validates the trials against ``world`` and writes them to ``out`` atomically with
-    :meth:`eirl.Demonstrations.save`; returns the demonstration set."""
-    with tempfile.TemporaryDirectory(prefix="eirl-record-") as tmp:
-        staged = Path(tmp) / "session.mcap"
-        staged.write_bytes(mcap_bytes(trials))
-        demos = eirl.Demonstrations.load(staged)
-    demos.validate(world)
+    """Checks the trials against ``world`` (:meth:`eirl.Demonstrations.from_steps`) and writes them
+    to ``out`` atomically with :meth:`eirl.Demonstrations.save`; returns the demonstration set."""
+    demos = eirl.Demonstrations.from_steps(world, trials)
     demos.save(out)
     return demos
 
@@ -376,15 +275,6 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--operator", default="human", help="operator name stored with each trial (default human)")
     p.add_argument("--trials", type=int, help="stop after this many finished trials (default: until q)")
     p.set_defaults(func=run)
-
-
-def _load_map(spec: str) -> eirl.GridMap:
-    path = Path(spec)
-    if path.is_file():
-        return eirl.GridMap.parse(path.read_text())
-    if not spec.startswith("random:") and spec not in ("4x4", "8x8") and ("/" in spec or "." in spec):
-        raise RecordError(f"map file {spec} does not exist")
-    return eirl.GridMap.parse(spec)
 
 
 def _channel(args: argparse.Namespace) -> Channel:
@@ -417,7 +307,7 @@ def run(args: argparse.Namespace, stdin: TextIO | None = None, stdout: TextIO | 
     out: Path = args.out
     if out.is_dir() or not out.parent.is_dir():
         raise RecordError(f"cannot write {out}: not a file in an existing folder")
-    world = eirl.GridWorld(_load_map(args.map), wind=args.wind)
+    world = eirl.GridWorld(eirl.GridMap.load(args.map), wind=args.wind)
     session = Session(world, _channel(args), args.operator, args.seed, args.trials)
 
     interactive = stdin.isatty()

@@ -1,11 +1,15 @@
 """The report of ``eirl demo``: ``results.json``, ``report.md``, a self-contained ``report.html``
-and the PNG figures, all built from one results dict — every number and claim in the report is
+and the PNG figures, all built from one :class:`eirl.results.Results` — every number and claim in the report is
 computed from the run.
 
 The report is a list of blocks (headings, paragraphs, tables, figures, preformatted text)
 rendered twice, as Markdown and as HTML (figures inlined as base64 PNGs), so the two always
-agree. Tables: Table 2 (the risk-level map), Table 3 (the method comparison, with the risk
-reduction against Q-learning in percent) and Table 1 (the decoder's cross-validation table).
+agree. It opens with the run's result in one sentence and the paths figure; then the channel, the
+claims, Table 2 (the risk-level map), the demonstrations and the learned reward, Table 3 (the
+method comparison, with the risk reduction against Q-learning in percent, split in two so it fits
+a page: 3a the greedy paths, 3b the exact figures under wind), Table 1 (the decoder's
+cross-validation table), the other figures, the greedy paths and the files; the long Monte-Carlo
+table comes last.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import numpy as np
 
 import eirl
 
+from .results import MethodResult, Results
 from .stages import write_atomic
 
 Block = tuple[Any, ...]
@@ -56,7 +61,7 @@ def _save(fig: Any, path: Path) -> None:
     write_atomic(path, buf.getvalue())
 
 
-def fig_paths(path: Path, grid: eirl.GridMap, methods: dict[str, Any]) -> None:
+def fig_paths(path: Path, grid: eirl.GridMap, methods: dict[str, MethodResult]) -> None:
     """The map (holes dark, goal green) with each method's greedy path, cells coloured by risk value."""
     plt = _plt()
     from matplotlib.colors import ListedColormap
@@ -97,7 +102,7 @@ def fig_paths(path: Path, grid: eirl.GridMap, methods: dict[str, Any]) -> None:
     plt.close(fig)
 
 
-def fig_wind(path: Path, methods: dict[str, Any]) -> None:
+def fig_wind(path: Path, methods: dict[str, MethodResult]) -> None:
     """Success rate and mean risk against wind per method (lines: exact; markers: Monte-Carlo)."""
     plt = _plt()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
@@ -105,7 +110,7 @@ def fig_wind(path: Path, methods: dict[str, Any]) -> None:
         winds = sorted(m["wind"], key=float)
         x = [float(w) for w in winds]
         for ax, field in ((a1, "success_rate"), (a2, "mean_risk")):
-            (line,) = ax.plot(x, [m["wind"][w]["exact"][field] for w in winds], marker="", label=m["label"])
+            (line,) = ax.plot(x, [m["wind"][w]["exact"][field] for w in winds], marker="", label=m["label"])  # type: ignore[literal-required]
             mc = [m["wind"][w].get("monte_carlo", {}).get(field) for w in winds]
             if all(v is not None for v in mc):
                 ax.plot(x, mc, ls="none", marker="o", ms=4, color=line.get_color())
@@ -152,7 +157,7 @@ def fig_pruning(path: Path, cv: dict[str, Any]) -> bool:
 # ---- the report ------------------------------------------------------------------------------
 
 
-def claims(results: dict[str, Any]) -> list[str]:
+def claims(results: Results) -> list[str]:
     """The paper's claims, checked on this run's numbers."""
     ms = results["methods"]
     q = ms["q_learning"]["greedy"]
@@ -184,7 +189,7 @@ def claims(results: dict[str, Any]) -> list[str]:
     return out
 
 
-def context_claims(results: dict[str, Any]) -> list[str]:
+def context_claims(results: Results) -> list[str]:
     """What the demonstrated-map result does and does not show (method.md §11), from the run."""
     ctx = results.get("context")
     if not ctx:
@@ -222,37 +227,68 @@ def context_claims(results: dict[str, Any]) -> list[str]:
     return out
 
 
-def table3(results: dict[str, Any]) -> tuple[list[Block], list[Block]]:
-    """Table 3 (greedy path and exact figures under wind) and its Monte-Carlo companion."""
+def headline(results: Results) -> str:
+    """The run's result in one sentence: the headline method's greedy path against the baselines'."""
     ms = results["methods"]
-    winds = [w for w in TABLE_WINDS if all(w in m["wind"] for m in ms.values())]
-    head = ["method", "steps", "R", "R/cell", "R vs Q-learning"]
-    for w in winds:
-        head += [f"succ@{w}", f"holes@{w}", f"steps@{w}", f"risk@{w}"]
+    h = ms[results["headline"]]
+    g = h["greedy"]
+
+    def path(key: str) -> str:
+        m = ms.get(key)
+        if m is None:
+            return ""
+        p = m["greedy"]
+        return f"{m['label']} R = {p['risk']:g}" + ("" if p["reached_goal"] else " (no goal)")
+
+    others = ", ".join(x for x in (path("q_learning"), path("astar"), path("experts")) if x)
+    if not g["reached_goal"]:
+        return f"**{h['label']}: the greedy path does not reach the goal** ({g['steps']} steps); {others}."
+    red = h["risk_reduction_vs_q_learning_pct"]["greedy"]
+    return (
+        f"**{h['label']} reaches the goal in {g['steps']} steps with path risk R = {g['risk']:g}** "
+        f"({pct(red)} less than Q-learning on the shaped reward; {others}) through the "
+        f"{results['channel']['kind']} channel, seed {results['settings']['seed']}."
+    )
+
+
+def table3(results: Results) -> tuple[list[Block], list[Block]]:
+    """Table 3 as two tables narrow enough for a page — the greedy path on the wind-free map (with
+    the tie-breaking spreads) and the exact figures under wind, one row per method and wind level —
+    and its Monte-Carlo companion."""
+    ms = results["methods"]
+    winds = [w for w in next(iter(ms.values()))["wind"] if all(w in m["wind"] for m in ms.values())]
     rows = []
     for m in ms.values():
         g = m["greedy"]
-        row = [m["label"] + ("" if g["reached_goal"] else " (no goal)"), str(g["steps"]), f"{g['risk']:g}", fmt(g["risk_per_cell"]),
-               pct(m["risk_reduction_vs_q_learning_pct"]["greedy"])]  # fmt: skip
-        for w in winds:
-            e = m["wind"][w]["exact"]
-            row += [fmt(e["success_rate"]), fmt(e["hole_rate"]), fmt(e["mean_steps"], 2), fmt(e["mean_risk"], 2)]
-        rows.append(row)
+        rows.append([m["label"] + ("" if g["reached_goal"] else " (no goal)"), str(g["steps"]), f"{g['risk']:g}",
+                     fmt(g["risk_per_cell"]), pct(m["risk_reduction_vs_q_learning_pct"]["greedy"])])  # fmt: skip
     ctx = results.get("context")
     if ctx:
         for key, label in (("astar_orders", "A*, all 24 move orders"), ("shaped_q_seeds", "Q-learning (shaped), seeds")):
-            c = ctx[key]
+            c = ctx[key]  # type: ignore[literal-required]
             if c["mean"] is None:
                 continue
             steps = sorted({r["steps"] for r in c["runs"]})
             rows.append([f"{label} ({len(c['runs'])} runs): min / mean / max", "/".join(map(str, steps)),
-                         f"{c['min']:g} / {c['mean']:.1f} / {c['max']:g}", "", ""] + [""] * (4 * len(winds)))  # fmt: skip
-    exact = [("table", head, rows)]
+                         f"{c['min']:g} / {c['mean']:.1f} / {c['max']:g}", "", ""])  # fmt: skip
+    wind_rows = []
+    for m in ms.values():
+        for w in winds:
+            x = m["wind"][w]["exact"]
+            red = m["risk_reduction_vs_q_learning_pct"]["wind"].get(w)
+            wind_rows.append([m["label"], w, fmt(x["success_rate"]), fmt(x["hole_rate"]), fmt(x["mean_steps"], 2),
+                              fmt(x["mean_risk"], 2), pct(red)])  # fmt: skip
+    exact: list[Block] = [
+        ("h3", "Table 3a — greedy path on the wind-free map"),
+        ("table", ["method", "steps", "R", "R/cell", "R vs Q-learning"], rows),
+        ("h3", "Table 3b — under wind, computed exactly"),
+        ("table", ["method", "wind", "success", "holes", "mean steps", "mean risk", "risk vs Q-learning"], wind_rows),
+    ]
     mc_rows = []
     mc_head = ["method", "wind", "rollouts", "seed", "success", "± se", "holes", "steps", "risk", "± se"]
     for m in ms.values():
-        for w, e in m["wind"].items():
-            mc = e.get("monte_carlo")
+        for w, entry in m["wind"].items():
+            mc = entry.get("monte_carlo")
             if mc is None:
                 continue
             mc_rows.append([m["label"], w, str(mc["rollouts"]), str(mc["seed"]), fmt(mc["success_rate"], 4),
@@ -262,7 +298,7 @@ def table3(results: dict[str, Any]) -> tuple[list[Block], list[Block]]:
     return exact, mc_blocks
 
 
-def table2(results: dict[str, Any]) -> list[Block]:
+def table2(results: Results) -> list[Block]:
     """Table 2: the map's risk level of every cell, and the level → value legend with counts."""
     rows = results["map"]["rows"]
     levels = results["map"]["risk_levels"]
@@ -307,7 +343,7 @@ def table1(cv: dict[str, Any] | None) -> list[Block]:
     return [("p", src), ("table", head, body)]
 
 
-def irl_blocks(results: dict[str, Any]) -> list[Block]:
+def irl_blocks(results: Results) -> list[Block]:
     """Max-margin apprenticeship learning and MCE IRL side by side (``eirl demo --irl mce``)."""
     cmp, ap, mce = results["irl_comparison"], results["apprenticeship"], results["mce"]
     names = {"max-margin": "max-margin", "mce": "MCE IRL"}
@@ -326,14 +362,27 @@ def irl_blocks(results: dict[str, Any]) -> list[Block]:
     ]
 
 
-def blocks(results: dict[str, Any], grid: eirl.GridMap, figures: dict[str, str]) -> list[Block]:
+def blocks(results: Results, grid: eirl.GridMap, figures: dict[str, str]) -> list[Block]:
     """The report, as blocks."""
     s = results["settings"]
     ch = results["channel"]
     d, q = results["demonstrations"], results["qualified"]
     ap = results["apprenticeship"]
+    captions = {
+        "paths.png": "Each method's greedy path on the map, cells coloured by risk value.",
+        "wind.png": "Success rate and mean risk against wind, per method.",
+        "pruning.png": "Decoder accuracy against pruning rate (Fig. 8).",
+    }
+
+    def figure(name: str) -> Block:
+        if name in figures:
+            return ("img", name, captions[name])
+        return ("p", f"({captions[name]} Not drawn: {figures.get('_why_' + name, 'no data')}.)")
+
     out: list[Block] = [
         ("h1", "EIRL demo report"),
+        ("p", headline(results)),
+        figure("paths.png"),
         ("p", f"eirl {results['eirl_version']}, seed {s['seed']}, map {s['map']}, trial wind {s['wind']:g}, "
               f"{s['episodes']} Q-learning episodes, {s['rollouts']} Monte-Carlo rollouts per wind level; "
               f"pipeline time {results.get('seconds_pipeline', 0.0):.2f} s."),  # fmt: skip
@@ -386,28 +435,15 @@ def blocks(results: dict[str, Any], grid: eirl.GridMap, figures: dict[str, str])
         ("h2", "Table 3 — method comparison"),
         ("p", "Greedy path on the wind-free map (steps, risk R, R per cell, risk reduction against "
               "Q-learning on the shaped reward) and, under wind, success rate, hole rate, mean steps and "
-              "mean risk computed exactly (absorbing Markov chain)."),  # fmt: skip
+              "mean risk computed exactly (absorbing Markov chain), with the mean risk's reduction against "
+              "Q-learning. The same from seeded Monte-Carlo rollouts closes the report."),  # fmt: skip
         *exact,
-        ("h3", "The same under wind, from seeded Monte-Carlo rollouts"),
-        *mc,
-        ("h3", "Risk reduction against Q-learning under wind (exact mean risk)"),
-        ("table", ["method", *[f"wind {w}" for w in next(iter(results["methods"].values()))["wind"]]],
-         [[m["label"], *[pct(v) for v in m["risk_reduction_vs_q_learning_pct"]["wind"].values()]]
-          for m in results["methods"].values()]),  # fmt: skip
         ("h2", "Table 1 — the decoder's cross-validation"),
         *table1(results.get("decoder_cv")),
         ("h2", "Figures"),
+        figure("wind.png"),
+        figure("pruning.png"),
     ]
-    captions = {
-        "paths.png": "Each method's greedy path on the map, cells coloured by risk value.",
-        "wind.png": "Success rate and mean risk against wind, per method.",
-        "pruning.png": "Decoder accuracy against pruning rate (Fig. 8).",
-    }
-    for name, caption in captions.items():
-        if name in figures:
-            out.append(("img", name, caption))
-        else:
-            out.append(("p", f"({caption} Not drawn: {figures.get('_why_' + name, 'no data')}.)"))
     out.append(("h2", "Greedy paths"))
     for m in results["methods"].values():
         out.append(("pre", f"{m['label']}:\n" + grid.render(path=m["greedy"]["path"], color=False)))
@@ -420,6 +456,8 @@ def blocks(results: dict[str, Any], grid: eirl.GridMap, figures: dict[str, str])
               f"ones, and {r['per_method']} evaluation rollouts per method under wind {r['wind']:g} "
               f"(seeds {r['seeds'][0]}…{r['seeds'][-1]})."),  # fmt: skip
         ("ul", [f"`{f}`" for f in files]),
+        ("h2", "Table 3 under wind, from seeded Monte-Carlo rollouts"),
+        *mc,
     ]
     return out
 
@@ -491,7 +529,7 @@ def to_html(bl: list[Block], folder: Path, title: str = "EIRL demo report") -> s
     )
 
 
-def write(folder: Path, results: dict[str, Any], grid: eirl.GridMap) -> None:
+def write(folder: Path, results: Results, grid: eirl.GridMap) -> None:
     """Writes the figures, ``results.json``, ``report.md`` and ``report.html`` into ``folder``."""
     figures: dict[str, str] = {}
     try:
@@ -515,7 +553,7 @@ def write(folder: Path, results: dict[str, Any], grid: eirl.GridMap) -> None:
     write_atomic(folder / "report.html", to_html(bl, folder))
 
 
-def summary_lines(results: dict[str, Any]) -> list[str]:
+def summary_lines(results: Results) -> list[str]:
     """A short plain-text Table 3 for the terminal."""
     ms = results["methods"]
     head = f"{'method':<22}{'steps':>6}{'R':>6}{'R/cell':>8}{'vs Q':>9}" + "".join(f"{'succ@' + w:>10}" for w in TABLE_WINDS)

@@ -22,7 +22,6 @@ import json
 import os
 import shutil
 import tempfile
-from collections import Counter
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -31,6 +30,8 @@ from typing import Any
 import numpy as np
 
 import eirl
+
+from .results import ApprenticeshipRecord, Exact, Greedy, MceRecord, MonteCarlo, PolicyEvaluation, WindEntry
 
 #: The paper's shaped reward schedule (goal, hole, frozen), method.md §10.
 SHAPED = (100.0, -10.0, -1.0)
@@ -51,21 +52,6 @@ METHODS = ("astar", "shaped", "eirl")
 
 
 # ---- inputs ----------------------------------------------------------------------------------
-
-
-def load_map(spec: str) -> eirl.GridMap:
-    """A map from a built-in name, ``random:SIZE:P:SEED``, or a file of ``S F H G`` rows."""
-    path = Path(spec)
-    if path.is_file():
-        try:
-            text = path.read_text(encoding="utf-8")
-        except UnicodeDecodeError as e:
-            raise ValueError(f"map file {spec} is not text: {e}") from e
-        rows = [line.strip() for line in text.splitlines() if line.strip()]
-        return eirl.GridMap.from_rows(rows)
-    if any(sep in spec for sep in ("/", "\\")) or spec.endswith((".txt", ".map")):
-        raise FileNotFoundError(f"map file {spec} does not exist")
-    return eirl.GridMap.parse(spec)
 
 
 def load_demos(path: str | Path, world: eirl.GridWorld) -> eirl.Demonstrations:
@@ -297,22 +283,6 @@ def plan_eirl(
     return np.asarray(eirl.q_learning(world, **kwargs).policy(), dtype=np.int64)
 
 
-def expert_policy(grid: eirl.GridMap, demos: eirl.Demonstrations) -> np.ndarray:
-    """The experts' policy: their most frequent action at every state they visited, each
-    trajectory voting once per state with the action of its last visit there (as the Rust
-    ``ExpertGuide`` of λ does; ties: the lowest action), the A* policy elsewhere."""
-    counts: dict[int, Counter[int]] = {}
-    for i in range(len(demos)):
-        last = {int(s): int(a) for s, a in zip(demos.states(i), demos.actions(i))}
-        for s, a in last.items():
-            counts.setdefault(s, Counter())[a] += 1
-    policy = plan_astar(grid)
-    for s, c in counts.items():
-        best = max(c.values())
-        policy[s] = min(a for a, n in c.items() if n == best)
-    return policy
-
-
 # ---- evaluation ------------------------------------------------------------------------------
 
 
@@ -329,23 +299,28 @@ def greedy_path(world: eirl.GridWorld, policy: np.ndarray) -> list[int]:
     return path
 
 
-def _ev(ev: eirl.Evaluation) -> dict[str, Any]:
-    out: dict[str, Any] = {
-        "success_rate": ev.success_rate,
-        "hole_rate": ev.hole_rate,
-        "truncation_rate": ev.truncation_rate,
-        "mean_steps": ev.mean_steps,
-        "mean_risk": ev.mean_risk,
-    }
-    if ev.rollouts is not None:
-        out.update(
-            rollouts=ev.rollouts,
-            success_se=ev.success_se,
-            hole_se=ev.hole_se,
-            steps_se=ev.steps_se,
-            risk_se=ev.risk_se,
-        )
-    return out
+def _ev(ev: eirl.Evaluation) -> Exact:
+    return Exact(
+        success_rate=ev.success_rate,
+        hole_rate=ev.hole_rate,
+        truncation_rate=ev.truncation_rate,
+        mean_steps=ev.mean_steps,
+        mean_risk=ev.mean_risk,
+    )
+
+
+def _mc(ev: eirl.Evaluation, seed: int) -> MonteCarlo:
+    assert ev.rollouts is not None and ev.success_se is not None and ev.hole_se is not None
+    assert ev.steps_se is not None and ev.risk_se is not None
+    return MonteCarlo(
+        **_ev(ev),
+        rollouts=ev.rollouts,
+        success_se=ev.success_se,
+        hole_se=ev.hole_se,
+        steps_se=ev.steps_se,
+        risk_se=ev.risk_se,
+        seed=seed,
+    )
 
 
 def evaluate_policy(
@@ -354,32 +329,25 @@ def evaluate_policy(
     winds: Sequence[float] = WINDS,
     rollouts: int = 10_000,
     seed: int = 0,
-) -> dict[str, Any]:
+) -> PolicyEvaluation:
     """The greedy path on the wind-free map (steps, risk R, R per cell) and, under each wind,
     success, hole rate, mean steps and mean risk exactly and from ``rollouts`` seeded rollouts."""
     world = eirl.GridWorld(grid)
     path = greedy_path(world, policy)
     risk = eirl.path_risk(grid, path)
-    out: dict[str, Any] = {
-        "greedy": {
-            "path": path,
-            "steps": len(path) - 1,
-            "reached_goal": path[-1] in grid.goals,
-            "risk": risk,
-            "risk_per_cell": risk / len(path),
-        },
-        "wind": {},
-    }
+    greedy = Greedy(path=path, steps=len(path) - 1, reached_goal=path[-1] in grid.goals, risk=risk,
+                    risk_per_cell=risk / len(path))  # fmt: skip
+    out = PolicyEvaluation(greedy=greedy, wind={})
     for wind in winds:
         windy = world.with_wind(wind)
-        entry = {"exact": _ev(eirl.evaluate(windy, policy))}
+        entry = WindEntry(exact=_ev(eirl.evaluate(windy, policy)))
         if rollouts > 0:
-            entry["monte_carlo"] = dict(_ev(eirl.evaluate(windy, policy, rollouts=rollouts, seed=seed)), seed=seed)
+            entry["monte_carlo"] = _mc(eirl.evaluate(windy, policy, rollouts=rollouts, seed=seed), seed)
         out["wind"][f"{wind:g}"] = entry
     return out
 
 
-def table_text(name: str, ev: dict[str, Any]) -> str:
+def table_text(name: str, ev: PolicyEvaluation) -> str:
     """A plain-text table of one evaluation."""
     g = ev["greedy"]
     lines = [
@@ -407,7 +375,7 @@ def learn_reward(
     gamma: float = 0.9,
     epsilon: float = 1e-3,
     max_iter: int = 50,
-) -> dict[str, Any]:
+) -> ApprenticeshipRecord:
     """Apprenticeship learning from ``demos`` (default features); a JSON-ready record of it."""
     if len(demos) == 0:
         raise ValueError("no demonstrations to learn from (none qualified?)")
@@ -443,7 +411,7 @@ def learn_reward_mce(
     l2: float = MCE_DEFAULTS["l2"],
     grad_tol: float = MCE_DEFAULTS["grad_tol"],
     max_iter: int = MCE_DEFAULTS["max_iter"],
-) -> dict[str, Any]:
+) -> MceRecord:
     """Maximum-causal-entropy IRL from ``demos`` (default features); a JSON-ready record of it
     with the keys of :func:`learn_reward` that both methods share (``w``, ``status``,
     ``iterations``, ``mu_expert``, ``distance`` = ‖μ_E − μ‖, ``state_reward``, ``policy``)."""
@@ -474,15 +442,14 @@ def learn_reward_mce(
 
 
 def state_reward_from_weights(grid: eirl.GridMap, weights: dict[str, Any]) -> np.ndarray:
-    """R(s) = wᵀφ(s) on ``grid`` from a ``weights.json`` record (default features)."""
-    phi = eirl.default_features(grid)
+    """R(s) = wᵀφ(s) on ``grid`` from a ``weights.json`` record (default features; ``eirl.state_reward``)."""
     raw = weights.get("w")
     if not isinstance(raw, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in raw):
-        raise ValueError(f"weights must be a list of {phi.shape[1]} finite numbers, got {raw!r}"[:200])
-    w = np.asarray(raw, dtype=np.float64)
-    if w.ndim != 1 or w.shape[0] != phi.shape[1] or not np.all(np.isfinite(w)):
-        raise ValueError(f"weights must be {phi.shape[1]} finite numbers, got {weights.get('w')!r}")
-    return np.asarray(phi @ w, dtype=np.float64)
+        raise ValueError(f"weights must be a list of finite numbers, got {raw!r}"[:200])
+    try:
+        return np.asarray(eirl.state_reward(grid, [float(x) for x in raw]), dtype=np.float64)
+    except eirl.InvalidInputError as e:
+        raise ValueError(f"the weights do not fit the default features: {e}") from None
 
 
 # ---- subcommands -----------------------------------------------------------------------------
@@ -540,7 +507,7 @@ def _positive(name: str, value: int) -> None:
 def run_irl(args: argparse.Namespace) -> int:
     """``eirl irl``."""
     check_out_dir(args.out, args.force)
-    grid = load_map(args.map)
+    grid = eirl.GridMap.load(args.map)
     world = eirl.GridWorld(grid)
     mce = args.method == "mce"
     max_iter = args.max_iter if args.max_iter is not None else (MCE_DEFAULTS["max_iter"] if mce else 50)
@@ -549,12 +516,13 @@ def run_irl(args: argparse.Namespace) -> int:
     used = demos if args.all else demos.qualified(world)
     if len(used) == 0:
         raise ValueError(f"none of the {len(demos)} trajectories in {args.demos} qualified (use --all)")
+    rec: dict[str, Any]
     if mce:
-        rec = learn_reward_mce(world, used, args.gamma, args.l2, args.grad_tol, max_iter)
+        rec = dict(learn_reward_mce(world, used, args.gamma, args.l2, args.grad_tol, max_iter))
         title = "Maximum-causal-entropy IRL"
         stop = f"gradient norm {rec['grad_norm']:.3g}"
     else:
-        rec = learn_reward(world, used, args.method, args.gamma, args.epsilon, max_iter)
+        rec = dict(learn_reward(world, used, args.method, args.gamma, args.epsilon, max_iter))
         title = "Apprenticeship learning"
         stop = f"last margin t = {rec['margins'][-1]:.3g}"
     rec.update(map=grid.to_rows(), source=str(args.demos), trajectories=len(demos), qualified_only=not args.all)
@@ -613,7 +581,7 @@ def _policy_for(args: argparse.Namespace, grid: eirl.GridMap) -> tuple[np.ndarra
 
 def run_plan(args: argparse.Namespace) -> int:
     """``eirl plan``."""
-    grid = load_map(args.map)
+    grid = eirl.GridMap.load(args.map)
     policy, meta = _policy_for(args, grid)
     world = eirl.GridWorld(grid)
     path = greedy_path(world, policy)
@@ -635,7 +603,7 @@ def run_plan(args: argparse.Namespace) -> int:
 
 def run_evaluate(args: argparse.Namespace) -> int:
     """``eirl evaluate``."""
-    grid = load_map(args.map)
+    grid = eirl.GridMap.load(args.map)
     if args.rollouts < 0:
         raise ValueError(f"--rollouts must be >= 0, got {args.rollouts}")
     if (args.policy is None) == (args.method is None):

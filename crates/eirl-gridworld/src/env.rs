@@ -1,8 +1,9 @@
 //! The sampling environment, mirroring Gymnasium's `reset(seed)` / `step(a)`.
 
 use crate::error::{Error, Result};
+use crate::map::Action;
 use crate::world::GridWorld;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::ops::Deref;
 
@@ -14,6 +15,9 @@ pub struct StepInfo {
     /// Whether the agent ended elsewhere than the intended move takes it: a wind push, or a
     /// slip on slippery ice (a push into the border, which changes nothing, does not count).
     pub deviated: bool,
+    /// The direction the wind pushed the agent, after its move; `None` when no push moved it
+    /// (see [`crate::Transition::push`]).
+    pub pushed: Option<Action>,
 }
 
 /// The outcome of one step.
@@ -31,10 +35,13 @@ pub struct Step {
     pub info: StepInfo,
 }
 
-/// A sampling environment over a [`GridWorld`]: it draws every transition from the exact model.
+/// A sampling environment over a [`GridWorld`]: it draws every transition with the world's
+/// move-then-push sampler [`GridWorld::sample_step`], whose law is the exact model's.
 ///
 /// Randomness is a ChaCha8 stream seeded by `reset(Some(seed))`; `reset(None)` keeps the current
-/// stream (as Gymnasium does after the first seeding).
+/// stream (as Gymnasium does after the first seeding). Without wind a step takes one uniform draw
+/// (the inverse CDF of the model's row); with wind, one more to decide a push and one for its
+/// direction.
 ///
 /// `W` is how the environment holds its world: `&GridWorld` (from [`GridWorld::env`]) or an owning
 /// handle such as `Arc<GridWorld>`.
@@ -93,9 +100,9 @@ impl<W: Deref<Target = GridWorld>> Env<W> {
             return Err(Error::NotReset);
         }
         let s = self.state;
-        let u: f64 = self.rng.random();
         let world = &*self.world;
-        let (s_next, prob) = world.model().sample_with_prob(s, a, u);
+        let t = world.sample_step(s, a, &mut self.rng);
+        let (s_next, prob) = (t.next, world.model().prob(s, a, t.next));
         let map = world.map();
         self.state = s_next;
         self.steps += 1;
@@ -105,15 +112,14 @@ impl<W: Deref<Target = GridWorld>> Env<W> {
             reward: world.reward(s, s_next),
             terminated,
             truncated: !terminated && self.steps >= world.max_steps(),
-            info: StepInfo { prob, deviated: s_next != world.intended(s, a) },
+            info: StepInfo { prob, deviated: s_next != world.intended(s, a), pushed: t.push },
         })
     }
 
-    /// Draws the next state of `(s, a)` from the model with this environment's stream, without
-    /// touching the episode (for rollouts that keep their own state).
+    /// Draws the next state of `(s, a)` with this environment's stream, as [`Env::step`] would,
+    /// without touching the episode (for rollouts that keep their own state).
     #[inline]
     pub fn sample_next(&mut self, s: usize, a: usize) -> usize {
-        let u: f64 = self.rng.random();
-        self.world.model().sample(s, a, u)
+        self.world.sample_step(s, a, &mut self.rng).next
     }
 }

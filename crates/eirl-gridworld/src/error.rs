@@ -48,6 +48,14 @@ pub enum Error {
         /// What was wrong.
         why: String,
     },
+    /// A map file that does not exist or cannot be read as text ([`crate::GridMap::load`]).
+    #[error("map file {path} {why}")]
+    MapFile {
+        /// The path as given.
+        path: String,
+        /// What was wrong: "does not exist", or why it could not be read.
+        why: String,
+    },
     /// A parameter outside its domain.
     #[error("invalid parameter `{name}` = {value}: {why}")]
     InvalidParameter {

@@ -13,8 +13,12 @@
 //! s₁ = move(s, b)
 //! ```
 //!
-//! is built once as a sparse [`TransitionModel`]; the sampling [`Env`] draws from it, so the
-//! model is the single source of truth. Holes and goals are absorbing (self-loops, reward 0).
+//! is built once as a sparse [`TransitionModel`]. The move-then-push sampler
+//! [`GridWorld::sample_step`] (and [`Dynamics::sample_step`]) draws the same law in two stages and
+//! says whether and where the wind pushed; the sampling [`Env`], the operators' trials and the
+//! rollouts all step through it. Slip and wind are written once, in the code that builds the model
+//! and that the sampler shares, and a test checks the sampler's frequencies against the model.
+//! Holes and goals are absorbing (self-loops, reward 0).
 //!
 //! **Reward** for the tile entered, `(goal, hole, frozen)`: Gymnasium's default `(1, 0, 0)` or
 //! the paper's shaped `(100, −10, −1)` ([`RewardSchedule::SHAPED`]).
@@ -48,7 +52,7 @@ pub use dynamics::{Dynamics, RewardSchedule};
 pub use env::{Env, Step, StepInfo};
 pub use error::{Error, Result};
 pub use map::{Action, BUILTIN_MAPS, GridMap, Tile};
-pub use model::TransitionModel;
+pub use model::{Transition, TransitionModel};
 pub use render::RenderOptions;
 pub use risk::PathRisk;
 pub use world::{GridWorld, WorldParams, default_max_steps};

@@ -358,6 +358,39 @@ impl std::fmt::Display for GridMap {
     }
 }
 
+impl GridMap {
+    /// The map a command line names: a file of `S F H G` rows when `spec` names an existing file
+    /// (blank lines and `#` comments skipped, as [`GridMap::parse`]), else a built-in name or
+    /// `random:SIZE:P:SEED` (the [`std::str::FromStr`] forms). A `spec` that looks like a path
+    /// (it holds `/` or `\\`, or ends in `.txt` or `.map`) but names no file is an error, not a
+    /// specification.
+    ///
+    /// # Errors
+    /// [`Error::MapFile`] for a missing or unreadable file (not text, say); the map's own errors
+    /// for bad content or a bad specification.
+    ///
+    /// # Examples
+    /// ```
+    /// use eirl_gridworld::GridMap;
+    /// assert_eq!(GridMap::load("4x4").unwrap(), GridMap::builtin("4x4").unwrap());
+    /// assert!(GridMap::load("maps/none.txt").unwrap_err().to_string().contains("does not exist"));
+    /// ```
+    pub fn load(spec: &str) -> Result<Self> {
+        let spec = spec.trim();
+        let path = std::path::Path::new(spec);
+        let file_error = |why: String| Error::MapFile { path: spec.to_owned(), why };
+        if path.is_file() {
+            let bytes = std::fs::read(path).map_err(|e| file_error(format!("cannot be read: {e}")))?;
+            let text = String::from_utf8(bytes).map_err(|e| file_error(format!("is not text: {e}")))?;
+            return Self::parse(&text);
+        }
+        if spec.contains(['/', '\\']) || spec.ends_with(".txt") || spec.ends_with(".map") {
+            return Err(file_error("does not exist".into()));
+        }
+        spec.parse()
+    }
+}
+
 impl std::str::FromStr for GridMap {
     type Err = Error;
 

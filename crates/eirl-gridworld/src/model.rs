@@ -4,6 +4,7 @@ use crate::dynamics::Dynamics;
 use crate::error::{Error, Result};
 use crate::limits;
 use crate::map::{Action, GridMap};
+use rand::Rng;
 
 /// The sparse exact transition model `T[s, a, s']`, the single source of truth of the dynamics.
 ///
@@ -61,6 +62,113 @@ fn cdf_index(prob: &[f64], u: f64) -> usize {
     i
 }
 
+/// The moves action `a` makes under `dynamics`' slip (method.md §6), as `(direction,
+/// probability)`: without slip the intended move with probability 1 (and two empty entries);
+/// with slip the moves `(a − 1) mod 4` with `(1 − q)/2`, `a` itself with `q` and `(a + 1) mod 4`
+/// with `(1 − q)/2` (Gymnasium's order: the two perpendicular moves). Entries of probability 0 are
+/// skipped by every caller.
+#[inline]
+fn slip_moves(dynamics: &Dynamics, a: Action) -> [(Action, f64); 3] {
+    if dynamics.slippery {
+        let (ai, fail) = (a as usize, (1.0 - dynamics.success_rate) / 2.0);
+        [(Action::ALL[(ai + 3) % 4], fail), (a, dynamics.success_rate), (Action::ALL[(ai + 1) % 4], fail)]
+    } else {
+        [(a, 1.0), (a, 0.0), (a, 0.0)]
+    }
+}
+
+/// Whether the wind can push an agent that moved to `s1`: wind is on and `s1` is neither a hole
+/// nor a goal. When it can, it pushes with probability `p_w`, in one of the four directions
+/// chosen uniformly (a push into the border stays put).
+#[inline]
+fn can_push(map: &GridMap, dynamics: &Dynamics, s1: usize) -> bool {
+    dynamics.wind > 0.0 && !map.is_terminal(s1)
+}
+
+/// Sorts `row` by next state and merges equal states (their probabilities added in the sorted
+/// order); returns the merged length. The model's rows and the sampler's move rows both go
+/// through it, so a wind-free row and the sampler's move row are the same numbers.
+#[inline]
+fn sort_merge(row: &mut [(u32, f64)]) -> usize {
+    row.sort_unstable_by_key(|&(t, _)| t);
+    let mut w = 0;
+    for i in 0..row.len() {
+        if w > 0 && row[w - 1].0 == row[i].0 {
+            row[w - 1].1 += row[i].1;
+        } else {
+            row[w] = row[i];
+            w += 1;
+        }
+    }
+    w
+}
+
+/// One move-then-push draw ([`Dynamics::sample_step`], [`GridWorld::sample_step`]).
+///
+/// [`GridWorld::sample_step`]: crate::GridWorld::sample_step
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Transition {
+    /// The state reached.
+    pub next: usize,
+    /// The cell the move (after any slip) reached, before the wind.
+    pub moved: usize,
+    /// The direction the wind pushed the agent from `moved` to `next`; `None` when no push moved
+    /// it (no wind, no push drawn, a terminal cell, or a push into the border).
+    pub push: Option<Action>,
+}
+
+impl Dynamics {
+    /// Draws one step of `(s, a)` on `map` the way the world makes it: the move (with slip), then
+    /// the wind's push — the law [`TransitionModel::new`] sums, drawn from `rng`, with the push
+    /// that happened.
+    ///
+    /// Draws: one uniform `u` picks the move by inverse CDF over the move's row (the cells the
+    /// slip can reach, ascending, as a wind-free model row); then, when the wind can push (wind on,
+    /// the moved-to cell not terminal), one uniform decides a push (`< p_w`) and, on a push, an
+    /// integer in `0..4` its direction. Without wind this is one uniform per step and the same
+    /// draw as [`TransitionModel::sample`]. A terminal `s` stays put (one uniform still drawn, so
+    /// the stream does not depend on where the agent is). Panics if `s >= map.n_states()` or
+    /// `a >= 4`.
+    ///
+    /// # Examples
+    /// ```
+    /// use eirl_gridworld::{Dynamics, GridMap};
+    /// use rand::SeedableRng;
+    /// let map = GridMap::builtin("8x8").unwrap();
+    /// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    /// let t = Dynamics::windy(1.0).sample_step(&map, 9, 2, &mut rng); // RIGHT from (1, 1), always pushed
+    /// assert_eq!(t.moved, 10);
+    /// assert_eq!(t.push.is_some(), t.next != 10);
+    /// ```
+    #[inline]
+    pub fn sample_step<R: Rng>(&self, map: &GridMap, s: usize, a: usize, rng: &mut R) -> Transition {
+        let u: f64 = rng.random();
+        if map.is_terminal(s) {
+            return Transition { next: s, moved: s, push: None };
+        }
+        let mut row = [(0u32, 0.0f64); 3];
+        let mut len = 0;
+        for (b, pb) in slip_moves(self, Action::ALL[a]) {
+            if pb != 0.0 {
+                row[len] = (map.neighbor(s, b) as u32, pb);
+                len += 1;
+            }
+        }
+        let len = sort_merge(&mut row[..len]);
+        let mut prob = [0.0; 3];
+        for (p, &(_, q)) in prob.iter_mut().zip(&row[..len]) {
+            *p = q;
+        }
+        let moved = row[cdf_index(&prob[..len], u)].0 as usize;
+        if can_push(map, self, moved) && rng.random::<f64>() < self.wind {
+            let e = Action::ALL[rng.random_range(0..4)];
+            let next = map.neighbor(moved, e);
+            return Transition { next, moved, push: (next != moved).then_some(e) };
+        }
+        Transition { next: moved, moved, push: None }
+    }
+}
+
 impl TransitionModel {
     /// Builds the model of `map` under `dynamics`.
     ///
@@ -88,29 +196,18 @@ impl TransitionModel {
         let mut prob = limits::try_vec("the transition model", bound as usize)?;
         offsets.push(0u32);
         let mut row: Vec<(u32, f64)> = Vec::with_capacity(16);
-        let fail = (1.0 - dynamics.success_rate) / 2.0;
         for s in 0..n {
             for a in Action::ALL {
                 row.clear();
                 if map.is_terminal(s) {
                     row.push((s as u32, 1.0));
                 } else {
-                    let moves: [(Action, f64); 3] = if dynamics.slippery {
-                        let ai = a as i64;
-                        [
-                            (Action::ALL[((ai + 3) % 4) as usize], fail),
-                            (a, dynamics.success_rate),
-                            (Action::ALL[((ai + 1) % 4) as usize], fail),
-                        ]
-                    } else {
-                        [(a, 1.0), (a, 0.0), (a, 0.0)]
-                    };
-                    for (b, pb) in moves {
+                    for (b, pb) in slip_moves(dynamics, a) {
                         if pb == 0.0 {
                             continue;
                         }
                         let s1 = map.neighbor(s, b);
-                        if map.is_terminal(s1) || dynamics.wind == 0.0 {
+                        if !can_push(map, dynamics, s1) {
                             row.push((s1 as u32, pb));
                         } else {
                             if dynamics.wind < 1.0 {
@@ -121,16 +218,7 @@ impl TransitionModel {
                             }
                         }
                     }
-                    row.sort_unstable_by_key(|&(t, _)| t);
-                    let mut w = 0;
-                    for i in 0..row.len() {
-                        if w > 0 && row[w - 1].0 == row[i].0 {
-                            row[w - 1].1 += row[i].1;
-                        } else {
-                            row[w] = row[i];
-                            w += 1;
-                        }
-                    }
+                    let w = sort_merge(&mut row);
                     row.truncate(w);
                 }
                 for &(t, p) in &row {

@@ -87,6 +87,29 @@ impl GridMap {
         let cells = path.len();
         Ok(PathRisk { total, cells, per_cell: if cells == 0 { 0.0 } else { total / cells as f64 } })
     }
+
+    /// The risk `R` of the cells a trajectory occupied, in order, repeats included: as
+    /// [`GridMap::path_risk`]'s total, without asking that each step be a 4-move (a wind push
+    /// after a move can take the agent diagonally, two cells from where it was).
+    ///
+    /// # Errors
+    /// [`Error::InvalidState`] for a state outside the map.
+    ///
+    /// # Examples
+    /// ```
+    /// use eirl_gridworld::GridMap;
+    /// let map = GridMap::builtin("4x4").unwrap();
+    /// assert_eq!(map.occupancy_risk(&[0, 1, 6]).unwrap(), 0.0 + 2.0 + 4.0); // 1 → 6 is diagonal
+    /// assert!(map.path_risk(&[0, 1, 6]).is_err());
+    /// ```
+    pub fn occupancy_risk(&self, states: &[usize]) -> Result<f64> {
+        let levels = self.risk_levels();
+        states.iter().try_fold(0.0, |acc, &s| {
+            let l =
+                levels.get(s).ok_or(Error::InvalidState { state: s as i64, n_states: self.n_states() })?;
+            Ok(acc + 2.0 * f64::from(*l))
+        })
+    }
 }
 
 /// The risk of one path.

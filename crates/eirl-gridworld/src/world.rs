@@ -4,7 +4,8 @@ use crate::dynamics::{Dynamics, RewardSchedule};
 use crate::env::Env;
 use crate::error::{Error, Result};
 use crate::map::{Action, GridMap};
-use crate::model::TransitionModel;
+use crate::model::{Transition, TransitionModel};
+use rand::Rng;
 
 /// The default step limit of a map: 100 for maps of at most 16 cells (Gymnasium
 /// `FrozenLake-v1`), 200 for at most 64 cells (`FrozenLake8x8-v1`), else `2 · cells` (our choice:
@@ -155,6 +156,27 @@ impl GridWorld {
     #[inline]
     pub fn intended(&self, s: usize, a: usize) -> usize {
         self.intended[s * 4 + a] as usize
+    }
+
+    /// Draws one step of `(s, a)`: the move (with slip), then the wind's push, with the push that
+    /// happened — [`Dynamics::sample_step`] with this world's dynamics. Its law is the model's row
+    /// `T[s, a, ·]`. Panics if `s >= n_states()` or `a >= 4`.
+    ///
+    /// # Examples
+    /// ```
+    /// use eirl_gridworld::{Dynamics, GridMap, GridWorld, WorldParams};
+    /// use rand::SeedableRng;
+    /// let world = GridWorld::new(
+    ///     GridMap::builtin("8x8").unwrap(),
+    ///     WorldParams { dynamics: Dynamics::windy(0.3), ..Default::default() },
+    /// ).unwrap();
+    /// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    /// let t = world.sample_step(9, 2, &mut rng);
+    /// assert!(world.model().prob(9, 2, t.next) > 0.0);
+    /// ```
+    #[inline]
+    pub fn sample_step<R: Rng>(&self, s: usize, a: usize, rng: &mut R) -> Transition {
+        self.params.dynamics.sample_step(&self.map, s, a, rng)
     }
 
     /// A sampling environment over this world.

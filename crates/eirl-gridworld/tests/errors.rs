@@ -61,6 +61,25 @@ fn bad_map_spec() {
 }
 
 #[test]
+fn map_file() {
+    let dir = std::env::temp_dir().join(format!("eirl-map-file-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("ok");
+    let missing = dir.join("none.txt");
+    let e = GridMap::load(missing.to_str().expect("ok")).expect_err("an error");
+    assert!(matches!(&e, Error::MapFile { why, .. } if why == "does not exist"), "{e:?}");
+    assert!(e.to_string().contains("none.txt") && e.to_string().contains("does not exist"), "{e}");
+    let binary = dir.join("binary.map");
+    std::fs::write(&binary, [0xff, 0xfe, b'S', b'G']).expect("ok");
+    let e = GridMap::load(binary.to_str().expect("ok")).expect_err("an error");
+    assert!(matches!(&e, Error::MapFile { why, .. } if why.starts_with("is not text")), "{e:?}");
+    let good = dir.join("good.txt");
+    std::fs::write(&good, "# a comment\nSF\n\nHG\n").expect("ok");
+    assert_eq!(GridMap::load(good.to_str().expect("ok")).expect("ok").to_rows(), ["SF", "HG"]);
+    assert_eq!(GridMap::load(" 8x8 ").expect("ok"), map8());
+    std::fs::remove_dir_all(&dir).expect("ok");
+}
+
+#[test]
 fn invalid_parameter() {
     let bad = |r: eirl_gridworld::Result<GridWorld>, name: &str| match r {
         Err(Error::InvalidParameter { name: n, .. }) => assert_eq!(n, name),

@@ -220,6 +220,31 @@ impl Demonstrations {
         Self { trajectories }
     }
 
+    /// A set from recorded trajectories (metadata and steps, e.g. the trials of an `eirl record`
+    /// session), validated against `world` ([`Demonstrations::validate`]): what
+    /// [`crate::write_mcap`] then saves.
+    ///
+    /// # Errors
+    /// As [`Demonstrations::validate`]: the first step `world` cannot produce, or an empty set.
+    ///
+    /// # Examples
+    /// ```
+    /// use eirl_gridworld::{GridMap, GridWorld};
+    /// use eirl_irl::{DemoStep, Demonstrations, Trajectory, TrajectoryMeta};
+    /// let world = GridWorld::deterministic(GridMap::builtin("4x4").unwrap()).unwrap();
+    /// let meta = TrajectoryMeta { operator: "ana".into(), trial: 0, wind: 0.0, seed: Some(0) };
+    /// let steps = vec![DemoStep::new(0, 2, 1), DemoStep::new(1, 1, 5)];
+    /// let demos = Demonstrations::from_steps(&world, vec![Trajectory { meta, steps }]).unwrap();
+    /// assert_eq!(demos.trajectories[0].states(), vec![0, 1, 5]);
+    /// let bad = Trajectory { meta: demos.trajectories[0].meta.clone(), steps: vec![DemoStep::new(0, 2, 4)] };
+    /// assert!(Demonstrations::from_steps(&world, vec![bad]).is_err());
+    /// ```
+    pub fn from_steps(world: &GridWorld, trajectories: Vec<Trajectory>) -> Result<Self> {
+        let demos = Self { trajectories };
+        demos.validate(world)?;
+        Ok(demos)
+    }
+
     /// One trajectory per action string, numbered as trials of operator `"actions"`.
     ///
     /// # Errors

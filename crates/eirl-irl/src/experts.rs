@@ -38,6 +38,10 @@ pub struct ExpertSet {
     pub rule: ExpertRule,
     /// How many met the strict rule.
     pub strict: usize,
+    /// How many reached the goal (wind pushes included).
+    pub at_goal: usize,
+    /// How many reached the goal with no wind push.
+    pub calm: usize,
     /// The world to learn on: the given one, or with the trials' wind for
     /// [`ExpertRule::RelaxedWindy`] (the only world that explains the pushes).
     pub world: GridWorld,
@@ -57,25 +61,29 @@ pub struct ExpertSet {
 /// demonstrate anything) or the goal cannot be reached at all.
 pub fn expert_set(world: &GridWorld, demos: &Demonstrations, min_qualified: usize) -> Result<ExpertSet> {
     let need = min_qualified.max(1);
+    let map = world.map();
+    let at_goal: Vec<usize> = (0..demos.len()).filter(|&i| demos.trajectories[i].reached_goal(map)).collect();
+    let calm: Vec<usize> =
+        at_goal.iter().copied().filter(|&i| !demos.trajectories[i].wind_pushed()).collect();
     let strict = demos.qualified(world)?;
     let n_strict = strict.len();
+    let (n_goal, n_calm) = (at_goal.len(), calm.len());
     if n_strict >= need {
         return Ok(ExpertSet {
             demos: strict,
             rule: ExpertRule::Strict,
             strict: n_strict,
+            at_goal: n_goal,
+            calm: n_calm,
             world: world.clone(),
         });
     }
-    let map = world.map();
-    let at_goal: Vec<usize> = (0..demos.len()).filter(|&i| demos.trajectories[i].reached_goal(map)).collect();
     if at_goal.is_empty() {
         return Err(Error::NoDemonstrations {
-            why: "no trajectory reached the goal: the command channel is too noisy to demonstrate anything",
+            why: "no trajectory reached the goal: the command channel is too noisy to demonstrate anything \
+                  (see the decoder's confusion matrix)",
         });
     }
-    let calm: Vec<usize> =
-        at_goal.iter().copied().filter(|&i| !demos.trajectories[i].wind_pushed()).collect();
     let shortest = |pool: &[usize]| -> Demonstrations {
         let mut lens: Vec<usize> = pool.iter().map(|&i| demos.trajectories[i].steps.len()).collect();
         lens.sort_unstable();
@@ -92,6 +100,8 @@ pub fn expert_set(world: &GridWorld, demos: &Demonstrations, min_qualified: usiz
             demos: shortest(&calm),
             rule: ExpertRule::RelaxedCalm,
             strict: n_strict,
+            at_goal: n_goal,
+            calm: n_calm,
             world: world.clone(),
         });
     }
@@ -102,6 +112,8 @@ pub fn expert_set(world: &GridWorld, demos: &Demonstrations, min_qualified: usiz
         demos: shortest(&at_goal),
         rule: ExpertRule::RelaxedWindy,
         strict: n_strict,
+        at_goal: n_goal,
+        calm: n_calm,
         world: learn,
     })
 }

@@ -78,7 +78,7 @@ pub use mcap_io::{EPISODE_TOPIC, STEP_TOPIC, from_mcap_bytes, read_mcap, to_mcap
 pub use mce::{MCE_MAX_WEIGHT, MceIterate, MceParams, MceReport, MceStatus, mce_irl};
 pub use mixture::{Mixture, nearest_mixture};
 pub use operators::{OperatorModel, OperatorReward, ProtocolParams, simulate_operators};
-pub use planner::{ExpertGuide, eirl_plan};
+pub use planner::{ExpertGuide, eirl_plan, expert_policy};
 pub use reward_metrics::{epic, evd, policy_value};
 pub use transfer::{Horizon, expand_map_spec, load_map_spec};
 pub use voting::Voting;

@@ -5,14 +5,16 @@
 //! (`ℓ` the risk level), planned by value iteration on the map **without wind** (operators do not
 //! know the wind): `π(a | s) ∝ exp(Q(s, a)/τ)`, greedy for `τ = 0` (ties: lowest action index).
 //! Each intended action goes through a [`CommandChannel`]; the executed action moves the agent
-//! under the world's slip, then wind pushes it with probability `p_w` when wind is on.
+//! under the world's slip, then wind pushes it with probability `p_w` when wind is on — one draw
+//! of the grid world's move-then-push sampler ([`Dynamics::sample_step`]), which says whether
+//! the wind pushed.
 //! Protocol (paper §4.2): per operator, `windy_trials` trials with wind on, then the rest with
 //! wind switched on with probability `random_wind`.
 
 use crate::channel::CommandChannel;
 use crate::demonstrations::{DemoStep, Demonstrations, Trajectory, TrajectoryMeta};
 use crate::error::{Error, Result, check_gamma};
-use eirl_gridworld::{Action, Dynamics, GridMap, GridWorld, Tile, limits};
+use eirl_gridworld::{Dynamics, GridMap, GridWorld, Tile, limits};
 use eirl_rl::{Reward, ViParams, value_iteration};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -239,8 +241,7 @@ pub fn simulate_operators(
 ) -> Result<Demonstrations> {
     params.check()?;
     let policy = model.policy(world)?;
-    let calm = world.with_dynamics(Dynamics { wind: 0.0, ..*world.dynamics() })?;
-    let (map, model_calm) = (calm.map(), calm.model());
+    let map = world.map();
     let max_steps = params.max_steps.unwrap_or_else(|| world.max_steps());
     let mut trajectories = limits::try_vec("the trajectories", params.operators * params.trials)?;
     for op in 0..params.operators {
@@ -250,6 +251,7 @@ pub fn simulate_operators(
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let wind_on = trial < params.windy_trials || rng.random::<f64>() < params.random_wind;
             let p_w = if wind_on { params.wind } else { 0.0 };
+            let dynamics = Dynamics { wind: p_w, ..*world.dynamics() };
             let mut s = map.start();
             let mut steps = Vec::new();
             while steps.len() < max_steps && !map.is_terminal(s) {
@@ -271,11 +273,7 @@ pub fn simulate_operators(
                         why: format!("the channel executed action {a}, not in 0..4"),
                     });
                 }
-                let s1 = model_calm.sample(s, usize::from(a), rng.random());
-                let mut s2 = s1;
-                if p_w > 0.0 && !map.is_terminal(s1) && rng.random::<f64>() < p_w {
-                    s2 = map.neighbor(s1, Action::ALL[rng.random_range(0..4)]);
-                }
+                let moved = dynamics.sample_step(map, s, usize::from(a), &mut rng);
                 if steps.len() % limits::INTERRUPT_EVERY == limits::INTERRUPT_EVERY - 1 {
                     limits::check_interrupt()?;
                 }
@@ -283,14 +281,14 @@ pub fn simulate_operators(
                 steps.push(DemoStep {
                     s,
                     a,
-                    s_next: s2,
+                    s_next: moved.next,
                     intended: Some(intended),
                     window: cmd.window,
                     decoded: cmd.decoded,
                     votes: (cmd.votes > 1).then_some(cmd.votes),
-                    wind_pushed: s2 != s1,
+                    wind_pushed: moved.push.is_some(),
                 });
-                s = s2;
+                s = moved.next;
             }
             let meta = TrajectoryMeta {
                 operator: format!("sim-{op}"),

@@ -43,6 +43,34 @@ impl ExpertGuide {
     }
 }
 
+/// The experts' deterministic policy on `world`: at every state they visited, their most
+/// frequent action there ([`Demonstrations::most_frequent_actions`], the action the λ guide
+/// follows); elsewhere the closed-loop A* policy ([`eirl_rl::astar_policy`]).
+///
+/// # Errors
+/// [`Error::InvalidTrajectory`] for demonstrations `world` cannot produce (as recorded, wind
+/// included).
+///
+/// # Examples
+/// ```
+/// use eirl_gridworld::{GridMap, GridWorld};
+/// use eirl_irl::{Demonstrations, expert_policy};
+/// let world = GridWorld::deterministic(GridMap::builtin("8x8").unwrap()).unwrap();
+/// let demos = Demonstrations::from_actions(&world, &["RRRRRRRDDDDDDD"]).unwrap();
+/// let policy = expert_policy(&world, &demos).unwrap();
+/// assert_eq!((policy[0], policy[7]), (2, 1)); // RIGHT along the top row, DOWN at its end
+/// ```
+pub fn expert_policy(world: &GridWorld, demos: &Demonstrations) -> Result<Vec<u8>> {
+    demos.validate_as_recorded(world)?;
+    let mut policy = eirl_rl::astar_policy(world.map());
+    for (p, a) in policy.iter_mut().zip(demos.most_frequent_actions(world.n_states())) {
+        if let Some(a) = a {
+            *p = a;
+        }
+    }
+    Ok(policy)
+}
+
 impl Behaviour for ExpertGuide {
     fn choose(&mut self, state: usize, _q_row: &[f64], rng: &mut ChaCha8Rng) -> Option<usize> {
         let a = self.actions.get(state).copied().flatten()?;

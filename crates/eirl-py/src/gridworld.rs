@@ -6,6 +6,8 @@ use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 
 /// The sparse model as numpy CSR arrays `(indptr, next_states, probs)`.
@@ -28,6 +30,7 @@ pub(crate) fn gridworld_err(e: Error) -> PyErr {
             | Error::NoGoal
             | Error::UnknownMap(_)
             | Error::BadMapSpec { .. }
+            | Error::MapFile { .. }
             | Error::Unsolvable { .. } => "MapError",
             Error::SizeLimit { .. } | Error::OutOfMemory { .. } => "TooLargeError",
             _ => "GridWorldError",
@@ -62,6 +65,15 @@ impl PyGridMap {
     #[staticmethod]
     fn parse(py: Python<'_>, spec: &str) -> PyResult<Self> {
         crate::interrupt::run(py, || spec.parse::<GridMap>())?.map(|map| Self { map }).map_err(gridworld_err)
+    }
+
+    /// The map a command line names: a file of `S F H G` rows when `spec` names an existing file
+    /// (`#` comments allowed), else a built-in name or `random:SIZE:P:SEED`. A path-like `spec`
+    /// (with `/` or `\\`, or ending in `.txt` / `.map`) that names no file raises `MapError`
+    /// ("map file … does not exist"), as does a file that is not text.
+    #[staticmethod]
+    fn load(py: Python<'_>, spec: &str) -> PyResult<Self> {
+        crate::interrupt::run(py, || GridMap::load(spec))?.map(|map| Self { map }).map_err(gridworld_err)
     }
 
     /// A seeded random size×size map, each cell frozen with probability p, solvable.
@@ -118,6 +130,12 @@ impl PyGridMap {
         Array2::from_shape_vec((self.map.rows(), self.map.cols()), levels)
             .unwrap_or_else(|_| Array2::zeros((0, 0)))
             .into_pyarray(py)
+    }
+
+    /// The risk R of the cells a trajectory occupied (2 × risk level each, repeats counted),
+    /// without asking that each step be a 4-move (a wind push can take the agent diagonally).
+    fn occupancy_risk(&self, states: Vec<usize>) -> PyResult<f64> {
+        self.map.occupancy_risk(&states).map_err(gridworld_err)
     }
 
     /// `(row, col)` of a state.
@@ -181,11 +199,17 @@ impl PyGridWorld {
     }
 }
 
-fn info_dict<'py>(py: Python<'py>, prob: f64, deviated: Option<bool>) -> PyResult<Bound<'py, PyDict>> {
+/// The info dict: `prob`, and after a step `deviated` and `pushed` (the push direction or None).
+fn info_dict<'py>(
+    py: Python<'py>,
+    prob: f64,
+    step: Option<(bool, Option<u8>)>,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("prob", prob)?;
-    if let Some(dev) = deviated {
-        d.set_item("deviated", dev)?;
+    if let Some((deviated, pushed)) = step {
+        d.set_item("deviated", deviated)?;
+        d.set_item("pushed", pushed)?;
     }
     Ok(d)
 }
@@ -285,8 +309,26 @@ impl PyGridWorld {
             st.reward,
             st.terminated,
             st.truncated,
-            info_dict(py, st.info.prob, Some(st.info.deviated))?,
+            info_dict(py, st.info.prob, Some((st.info.deviated, st.info.pushed.map(|e| e as u8))))?,
         ))
+    }
+
+    /// One move-then-push draw of `(state, action)` from a ChaCha8 stream seeded with `seed`,
+    /// without touching the episode: `(next, moved, pushed)`, the cell reached, the cell the move
+    /// (with slip) reached before the wind, and the wind's push direction (None when no push
+    /// moved the agent). The same sampler as `step`.
+    fn sample_step(&self, state: usize, action: i64, seed: u64) -> PyResult<(usize, usize, Option<u8>)> {
+        let n_states = self.world.n_states();
+        if state >= n_states {
+            return Err(gridworld_err(Error::InvalidState { state: state as i64, n_states }));
+        }
+        let a = usize::try_from(action)
+            .ok()
+            .filter(|&a| a < 4)
+            .ok_or_else(|| gridworld_err(Error::InvalidAction(action)))?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let t = self.world.sample_step(state, a, &mut rng);
+        Ok((t.next, t.moved, t.push.map(|e| e as u8)))
     }
 
     /// The dense transition matrix, float64 of shape (S, 4, S); an error for maps too large.

@@ -10,8 +10,9 @@ use crate::errors::err;
 use crate::gridworld::{PyGridMap, PyGridWorld, gridworld_err};
 use crate::rl::rl_err;
 use eirl_irl::{
-    ApprenticeshipParams, ApprenticeshipReport, CommandChannel, ConfusionChannel, Demonstrations, Error,
-    Features, InnerSolver, Method, OperatorModel, PerfectChannel, Policy, ProtocolParams, Trajectory, Voting,
+    ApprenticeshipParams, ApprenticeshipReport, CommandChannel, ConfusionChannel, DemoStep, Demonstrations,
+    Error, Features, InnerSolver, Method, OperatorModel, PerfectChannel, Policy, ProtocolParams, Trajectory,
+    TrajectoryMeta, Voting,
 };
 use eirl_rl::{Epsilon, QParams, ViParams};
 use numpy::ndarray::Array2;
@@ -80,6 +81,55 @@ fn meta_dict<'py>(py: Python<'py>, t: &Trajectory) -> PyResult<Bound<'py, PyDict
     Ok(d)
 }
 
+/// `d[key]` extracted as `T` (`None` when absent or None); a mistyped value is an error naming
+/// `what` and the key.
+fn opt<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str, what: &str) -> PyResult<Option<T>> {
+    match d.get_item(key)? {
+        Some(v) if !v.is_none() => match v.extract::<T>() {
+            Ok(x) => Ok(Some(x)),
+            Err(e) => {
+                let e: PyErr = e.into();
+                Err(invalid(d.py(), format!("{what}: `{key}` = {v} does not fit ({e})")))
+            }
+        },
+        _ => Ok(None),
+    }
+}
+
+/// As [`opt`], a missing key an error too.
+fn req<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str, what: &str) -> PyResult<T> {
+    opt(d, key, what)?.ok_or_else(|| invalid(d.py(), format!("{what} lacks `{key}`")))
+}
+
+/// A trajectory from its metadata dict and step dicts (the keys of `metadata` and `steps`).
+fn trajectory_from(i: usize, meta: &Bound<'_, PyDict>, steps: &[Bound<'_, PyDict>]) -> PyResult<Trajectory> {
+    let what = format!("trajectory {i}");
+    let meta = TrajectoryMeta {
+        operator: req(meta, "operator", &what)?,
+        trial: req(meta, "trial", &what)?,
+        wind: req(meta, "wind", &what)?,
+        seed: opt(meta, "seed", &what)?,
+    };
+    let steps = steps
+        .iter()
+        .enumerate()
+        .map(|(t, d)| {
+            let what = format!("trajectory {i} step {t}");
+            Ok(DemoStep {
+                s: req(d, "s", &what)?,
+                a: req(d, "a", &what)?,
+                s_next: req(d, "s_next", &what)?,
+                intended: opt(d, "intended", &what)?,
+                window: opt(d, "window", &what)?,
+                decoded: opt(d, "decoded", &what)?,
+                votes: opt(d, "votes", &what)?,
+                wind_pushed: req(d, "wind_pushed", &what)?,
+            })
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    Ok(Trajectory { meta, steps })
+}
+
 /// A set of expert trajectories (`eirl.Demonstrations`), stored as MCAP.
 #[pyclass(name = "Demonstrations", module = "eirl", frozen)]
 #[derive(Clone)]
@@ -106,6 +156,24 @@ impl PyDemonstrations {
     #[staticmethod]
     fn from_actions(world: PyRef<'_, PyGridWorld>, actions: Vec<String>) -> PyResult<Self> {
         Demonstrations::from_actions(&world.world, &actions).map(|inner| Self { inner }).map_err(irl_err)
+    }
+
+    /// A set from recorded trials: `(metadata, steps)` pairs, metadata with `operator`, `trial`,
+    /// `wind` and optional `seed`, each step with `s`, `a`, `s_next`, `wind_pushed` and optional
+    /// `intended`, `window`, `decoded`, `votes` (the keys `metadata` and `steps` return). Checked
+    /// against `world` (raises `DemonstrationError` naming the trajectory and step, or
+    /// `InvalidInputError` for a missing or mistyped key).
+    #[staticmethod]
+    fn from_steps(
+        world: PyRef<'_, PyGridWorld>,
+        trials: Vec<(Bound<'_, PyDict>, Vec<Bound<'_, PyDict>>)>,
+    ) -> PyResult<Self> {
+        let trajectories = trials
+            .iter()
+            .enumerate()
+            .map(|(i, (meta, steps))| trajectory_from(i, meta, steps))
+            .collect::<PyResult<Vec<_>>>()?;
+        Demonstrations::from_steps(&world.world, trajectories).map(|inner| Self { inner }).map_err(irl_err)
     }
 
     /// Reads an MCAP file written by `save` (raises `McapError` for a missing, truncated or
@@ -291,6 +359,29 @@ fn default_features<'py>(py: Python<'py>, map: PyRef<'_, PyGridMap>) -> PyResult
 }
 
 /// One-hot state features (float64, S × S).
+/// R(s) = wᵀφ(s) on `map` for the default features (one float per state); `w` must hold one
+/// finite weight per feature (raises `InvalidInputError` otherwise).
+#[pyfunction]
+fn state_reward<'py>(
+    py: Python<'py>,
+    map: PyRef<'_, PyGridMap>,
+    w: Vec<f64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    Ok(Features::default_for(&map.map).state_reward(&w).map_err(irl_err)?.into_pyarray(py))
+}
+
+/// The experts' policy (int64, one action per state): their most frequent action at every state
+/// they visited (the action the λ guide follows), the A* policy elsewhere.
+#[pyfunction]
+fn expert_policy<'py>(
+    py: Python<'py>,
+    world: PyRef<'_, PyGridWorld>,
+    demos: PyRef<'_, PyDemonstrations>,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let policy = eirl_irl::expert_policy(&world.world, &demos.inner).map_err(irl_err)?;
+    Ok(policy.into_iter().map(i64::from).collect::<Vec<_>>().into_pyarray(py))
+}
+
 #[pyfunction]
 fn one_hot_features<'py>(py: Python<'py>, map: PyRef<'_, PyGridMap>) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let f = Features::one_hot(&map.map).map_err(irl_err)?;
@@ -507,7 +598,8 @@ fn apprenticeship(
 /// The expert set of `demos` on `world` (`eirl_irl::expert_set`): the qualified trajectories,
 /// or when fewer than `min_qualified` qualify the shortest observed among those that reached the
 /// goal unpushed, then among those that reached it; with the rule's name, how many met the strict
-/// rule, and the world to learn on (with the trials' wind for the last rule).
+/// rule, the world to learn on (with the trials' wind for the last rule), and how many reached the
+/// goal and how many reached it unpushed.
 #[pyfunction]
 #[pyo3(signature = (world, demos, min_qualified = 3))]
 fn expert_set(
@@ -515,13 +607,21 @@ fn expert_set(
     world: PyRef<'_, PyGridWorld>,
     demos: PyRef<'_, PyDemonstrations>,
     min_qualified: usize,
-) -> PyResult<(PyDemonstrations, String, usize, PyGridWorld)> {
+) -> PyResult<(PyDemonstrations, String, usize, PyGridWorld, usize, usize)> {
     let world = world.world.clone();
     let inner = demos.inner.clone();
     let set = py.detach(|| eirl_irl::expert_set(&world, &inner, min_qualified)).map_err(irl_err)?;
     let rule =
         serde_json::to_value(set.rule).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default();
-    Ok((PyDemonstrations { inner: set.demos }, rule, set.strict, PyGridWorld::from_world(set.world)))
+    let (at_goal, calm) = (set.at_goal, set.calm);
+    Ok((
+        PyDemonstrations { inner: set.demos },
+        rule,
+        set.strict,
+        PyGridWorld::from_world(set.world),
+        at_goal,
+        calm,
+    ))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -531,6 +631,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate_operators, m)?)?;
     m.add_function(wrap_pyfunction!(default_features, m)?)?;
     m.add_function(wrap_pyfunction!(one_hot_features, m)?)?;
+    m.add_function(wrap_pyfunction!(state_reward, m)?)?;
+    m.add_function(wrap_pyfunction!(expert_policy, m)?)?;
     m.add_function(wrap_pyfunction!(feature_expectations, m)?)?;
     m.add_function(wrap_pyfunction!(apprenticeship, m)?)?;
     Ok(())

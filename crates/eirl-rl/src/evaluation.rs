@@ -522,6 +522,12 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
 }
 
 /// One episode's summary, without allocation: outcome, steps and the sum of risk levels.
+///
+/// It draws `s'` from the model's row with one uniform per step ([`TransitionModel::sample`]):
+/// the law of the world's move-then-push sampler, in one draw, since only `s'` counts here (the
+/// push is not needed). The Monte-Carlo figures therefore keep their streams.
+///
+/// [`TransitionModel::sample`]: eirl_gridworld::TransitionModel::sample
 #[inline]
 fn run_episode(
     world: &GridWorld,
@@ -548,15 +554,15 @@ fn run_episode(
     (Outcome::Truncated, world.max_steps() as u64, level_sum)
 }
 
-/// One seeded episode of `policy` from the start: per step one uniform draw `u` from a ChaCha8
-/// stream seeded with `seed` and `s' = model.sample(s, π(s), u)` — the same draws as
-/// [`eirl_gridworld::Env`] after `reset(Some(seed))`, so the two agree step for step.
+/// One seeded episode of `policy` from the start: per step one draw of the world's move-then-push
+/// sampler ([`GridWorld::sample_step`]) from a ChaCha8 stream seeded with `seed` — the same draws
+/// as [`eirl_gridworld::Env`] after `reset(Some(seed))`, so the two agree step for step.
 ///
 /// # Errors
 /// [`Error::PolicyLength`] or [`Error::PolicyAction`].
 pub fn rollout(world: &GridWorld, policy: &[u8], seed: u64) -> Result<Trajectory> {
     check_policy(world, policy)?;
-    let (map, model) = (world.map(), world.model());
+    let map = world.map();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut s = map.start();
     let mut states = vec![s];
@@ -570,7 +576,7 @@ pub fn rollout(world: &GridWorld, policy: &[u8], seed: u64) -> Result<Trajectory
         limits::try_grow("a rollout's states", &mut states, limits::MAX_TRAJECTORY_STEPS)?;
         limits::try_grow("a rollout's actions", &mut actions, limits::MAX_TRAJECTORY_STEPS)?;
         let a = policy[s];
-        s = model.sample(s, usize::from(a), rng.random());
+        s = world.sample_step(s, usize::from(a), &mut rng).next;
         states.push(s);
         actions.push(a);
         match map.tile(s) {

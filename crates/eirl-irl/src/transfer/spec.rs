@@ -81,28 +81,24 @@ pub fn expand_map_spec(spec: &str) -> Result<Vec<String>> {
     Ok((a..=b).map(|s| format!("random:{n}:{p}:{s}")).collect())
 }
 
-/// Loads the map of a single-map specification: a file of `S F H G` rows when `spec` names an
-/// existing file, else a built-in name or `random:N:p:SEED` ([`GridMap::parse`]).
+/// Loads the map of a single-map specification ([`GridMap::load`]: a file of `S F H G` rows when
+/// `spec` names an existing file, else a built-in name or `random:N:p:SEED`), refusing a seed
+/// range.
 ///
 /// # Errors
-/// [`Error::BadSpec`] for a random spec beyond [`MAX_SIDE`] or a missing map file;
-/// [`Error::Io`] for an unreadable file; the map's own errors for bad content.
+/// [`Error::BadSpec`] for a random spec beyond [`MAX_SIDE`], a seed range or a missing map file;
+/// the map's own errors for an unreadable file or bad content.
 pub fn load_map_spec(spec: &str) -> Result<GridMap> {
     let spec = spec.trim();
-    let path = Path::new(spec);
-    if path.is_file() {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| Error::Io { path: spec.to_owned(), why: e.to_string() })?;
-        let rows: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
-        return Ok(GridMap::from_rows(&rows)?);
+    if !Path::new(spec).is_file() {
+        if spec.contains('/') || spec.contains('\\') || spec.ends_with(".txt") || spec.ends_with(".map") {
+            return Err(bad(spec, "no such map file".into()));
+        }
+        if random_fields(spec)?.is_some() && expand_map_spec(spec)?.len() != 1 {
+            return Err(bad(spec, "a seed range names several maps; expand it first".into()));
+        }
     }
-    if spec.contains('/') || spec.contains('\\') || spec.ends_with(".txt") || spec.ends_with(".map") {
-        return Err(bad(spec, "no such map file".into()));
-    }
-    if random_fields(spec)?.is_some() && expand_map_spec(spec)?.len() != 1 {
-        return Err(bad(spec, "a seed range names several maps; expand it first".into()));
-    }
-    Ok(spec.parse::<GridMap>()?)
+    Ok(GridMap::load(spec)?)
 }
 
 #[cfg(test)]
