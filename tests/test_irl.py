@@ -174,3 +174,35 @@ def test_q_learning_guided_by_the_experts(world: eirl.GridWorld) -> None:
     assert path[-1] == 63 and eirl.path_risk(world.map, path) == 4.0
     with pytest.raises(eirl.InvalidInputError, match="λ"):
         eirl.q_learning(world, episodes=10, guide=demos, lam=1.5)
+
+
+def test_expert_policy_is_the_experts_last_action_per_state_and_astar_elsewhere(world: eirl.GridWorld) -> None:
+    # independent reference: each trajectory votes once per state it visited, with the action of
+    # its last visit there; ties go to the lowest action; unvisited states keep the A* action
+    noisy = [[0.7, 0.1, 0.1, 0.1], [0.1, 0.7, 0.1, 0.1], [0.1, 0.1, 0.7, 0.1], [0.1, 0.1, 0.1, 0.7]]
+    demos = eirl.simulate_operators(world, operators=3, trials=6, channel=noisy, seed=2, wind=0.3)
+    counts = np.zeros((world.n_states, 4), dtype=int)
+    for i in range(len(demos)):
+        last = {int(s): int(a) for s, a in zip(demos.states(i), demos.actions(i))}
+        for s, a in last.items():
+            counts[s, a] += 1
+    want = np.asarray(eirl.astar_policy(world.map), dtype=np.int64)
+    visited = counts.sum(axis=1) > 0
+    want[visited] = counts[visited].argmax(axis=1)  # argmax takes the first, the lowest action, on ties
+    assert (counts.sum(axis=1) > 0).sum() > 10
+    np.testing.assert_array_equal(eirl.expert_policy(world, demos), want)
+
+
+def test_state_reward_and_occupancy_risk_match_their_definitions(world: eirl.GridWorld) -> None:
+    grid = world.map
+    w = [0.5, -1.0, -2.0, -3.0, 4.0, -0.25]
+    np.testing.assert_allclose(eirl.state_reward(grid, w), eirl.default_features(grid) @ np.asarray(w), rtol=0, atol=1e-12)
+    with pytest.raises(eirl.InvalidInputError):
+        eirl.state_reward(grid, w[:2])
+    with pytest.raises(eirl.InvalidInputError):
+        eirl.state_reward(grid, [float("nan")] * 6)
+    levels = grid.risk_levels().ravel()
+    states = [0, 1, 9, 18, 19, 19, 27]  # 1 → 9 is diagonal: a push after a move
+    assert grid.occupancy_risk(states) == sum(2 * int(levels[s]) for s in states)
+    with pytest.raises(eirl.InvalidInputError):
+        grid.occupancy_risk([0, 64])

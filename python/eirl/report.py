@@ -233,21 +233,19 @@ def headline(results: Results) -> str:
     h = ms[results["headline"]]
     g = h["greedy"]
 
-    def path(key: str) -> str:
-        m = ms.get(key)
-        if m is None:
-            return ""
-        p = m["greedy"]
-        return f"{m['label']} R = {p['risk']:g}" + ("" if p["reached_goal"] else " (no goal)")
+    def risk(key: str) -> str:
+        p = ms[key]["greedy"]
+        return f"R = {p['risk']:g}" + ("" if p["reached_goal"] else ", no goal")
 
-    others = ", ".join(x for x in (path("q_learning"), path("astar"), path("experts")) if x)
+    others = "; ".join(f"{ms[k]['label']} {risk(k)}" for k in ("astar", "experts") if k in ms)
+    run = f"{results['channel']['kind']} channel, seed {results['settings']['seed']}"
     if not g["reached_goal"]:
-        return f"**{h['label']}: the greedy path does not reach the goal** ({g['steps']} steps); {others}."
+        return f"**{h['label']}: the greedy path does not reach the goal** ({g['steps']} steps; {others}; {run})."
+    base = f" against {risk('q_learning')} for Q-learning on the shaped reward" if "q_learning" in ms else ""
     red = h["risk_reduction_vs_q_learning_pct"]["greedy"]
     return (
-        f"**{h['label']} reaches the goal in {g['steps']} steps with path risk R = {g['risk']:g}** "
-        f"({pct(red)} less than Q-learning on the shaped reward; {others}) through the "
-        f"{results['channel']['kind']} channel, seed {results['settings']['seed']}."
+        f"**{h['label']} reaches the goal in {g['steps']} steps with path risk R = {g['risk']:g}**{base} "
+        f"(a reduction of {pct(red)}); {others} ({run})."
     )
 
 
