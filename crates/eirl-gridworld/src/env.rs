@@ -101,8 +101,8 @@ impl<W: Deref<Target = GridWorld>> Env<W> {
         }
         let s = self.state;
         let world = &*self.world;
-        let t = world.sample_step(s, a, &mut self.rng);
-        let (s_next, prob) = (t.next, world.model().prob(s, a, t.next));
+        let (t, prob) = world.sample_step_with_prob(s, a, &mut self.rng);
+        let s_next = t.next;
         let map = world.map();
         self.state = s_next;
         self.steps += 1;

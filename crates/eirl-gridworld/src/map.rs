@@ -290,36 +290,25 @@ impl GridMap {
     /// The cell reached from `s` by one move in direction `a`; a move into the border stays put.
     #[inline]
     pub fn neighbor(&self, s: usize, a: Action) -> usize {
+        self.step_from(s, s / self.cols, s % self.cols, a)
+    }
+
+    /// The four cells [`GridMap::neighbor`] reaches from `s`, in action order (one division).
+    #[inline]
+    pub fn neighbors(&self, s: usize) -> [usize; 4] {
         let (r, c) = (s / self.cols, s % self.cols);
+        Action::ALL.map(|a| self.step_from(s, r, c, a))
+    }
+
+    /// The move rule: from `s` at `(r, c)` one cell in direction `a`, staying put at the border.
+    #[inline]
+    fn step_from(&self, s: usize, r: usize, c: usize, a: Action) -> usize {
         match a {
-            Action::Left => {
-                if c > 0 {
-                    s - 1
-                } else {
-                    s
-                }
-            }
-            Action::Down => {
-                if r + 1 < self.rows {
-                    s + self.cols
-                } else {
-                    s
-                }
-            }
-            Action::Right => {
-                if c + 1 < self.cols {
-                    s + 1
-                } else {
-                    s
-                }
-            }
-            Action::Up => {
-                if r > 0 {
-                    s - self.cols
-                } else {
-                    s
-                }
-            }
+            Action::Left if c > 0 => s - 1,
+            Action::Down if r + 1 < self.rows => s + self.cols,
+            Action::Right if c + 1 < self.cols => s + 1,
+            Action::Up if r > 0 => s - self.cols,
+            _ => s,
         }
     }
 

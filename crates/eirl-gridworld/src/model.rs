@@ -103,6 +103,44 @@ fn sort_merge(row: &mut [(u32, f64)]) -> usize {
     w
 }
 
+/// As [`sort_merge`] for the sampler's move rows (at most three entries), by a sorting network:
+/// the same ascending, merged row (equal next states may be added in another order only when all
+/// three coincide, and a one-entry row is drawn without reading its probability), without the
+/// general sort's cost on every step.
+#[inline]
+fn sort_merge_small(row: &mut [(u32, f64)]) -> usize {
+    if let [x, y, z] = row {
+        // A three-entry sorting network of conditional swaps (selects, not branches: the order
+        // of the three targets changes with every random action).
+        let cswap = |a: &mut (u32, f64), b: &mut (u32, f64)| {
+            let swap = a.0 > b.0;
+            let (lo, hi) = (if swap { *b } else { *a }, if swap { *a } else { *b });
+            (*a, *b) = (lo, hi);
+        };
+        cswap(x, y);
+        cswap(y, z);
+        cswap(x, y);
+    } else {
+        for i in 1..row.len() {
+            let mut j = i;
+            while j > 0 && row[j - 1].0 > row[j].0 {
+                row.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+    }
+    let mut w = 0;
+    for i in 0..row.len() {
+        if w > 0 && row[w - 1].0 == row[i].0 {
+            row[w - 1].1 += row[i].1;
+        } else {
+            row[w] = row[i];
+            w += 1;
+        }
+    }
+    w
+}
+
 /// One move-then-push draw ([`Dynamics::sample_step`], [`GridWorld::sample_step`]).
 ///
 /// [`GridWorld::sample_step`]: crate::GridWorld::sample_step
@@ -142,31 +180,60 @@ impl Dynamics {
     /// ```
     #[inline]
     pub fn sample_step<R: Rng>(&self, map: &GridMap, s: usize, a: usize, rng: &mut R) -> Transition {
-        let u: f64 = rng.random();
-        if map.is_terminal(s) {
-            return Transition { next: s, moved: s, push: None };
-        }
-        let mut row = [(0u32, 0.0f64); 3];
-        let mut len = 0;
-        for (b, pb) in slip_moves(self, Action::ALL[a]) {
-            if pb != 0.0 {
-                row[len] = (map.neighbor(s, b) as u32, pb);
-                len += 1;
-            }
-        }
-        let len = sort_merge(&mut row[..len]);
-        let mut prob = [0.0; 3];
-        for (p, &(_, q)) in prob.iter_mut().zip(&row[..len]) {
-            *p = q;
-        }
-        let moved = row[cdf_index(&prob[..len], u)].0 as usize;
-        if can_push(map, self, moved) && rng.random::<f64>() < self.wind {
-            let e = Action::ALL[rng.random_range(0..4)];
-            let next = map.neighbor(moved, e);
-            return Transition { next, moved, push: (next != moved).then_some(e) };
-        }
-        Transition { next: moved, moved, push: None }
+        draw(self, map, s, a, rng, None).0
     }
+}
+
+/// The move-then-push draw of [`Dynamics::sample_step`]. With `world = Some((model, intended))`
+/// (the world's model of these dynamics and the intended move's cell, from
+/// [`crate::GridWorld::sample_step`]) it takes two shortcuts that draw the same numbers: without
+/// wind the model's row is the move row, so the move is the model's own draw (its probability
+/// returned too); without slip the move is the intended one. Otherwise the probability is `None`.
+#[inline]
+pub(crate) fn draw<R: Rng>(
+    dynamics: &Dynamics,
+    map: &GridMap,
+    s: usize,
+    a: usize,
+    rng: &mut R,
+    world: Option<(&TransitionModel, usize)>,
+) -> (Transition, Option<f64>) {
+    let u: f64 = rng.random();
+    if let Some((model, _)) = world
+        && dynamics.wind == 0.0
+    {
+        let (next, p) = model.sample_with_prob(s, a, u);
+        return (Transition { next, moved: next, push: None }, Some(p));
+    }
+    if map.is_terminal(s) {
+        return (Transition { next: s, moved: s, push: None }, None);
+    }
+    let moved = match world {
+        Some((_, intended)) if !dynamics.slippery => intended,
+        _ => {
+            let neighbors = map.neighbors(s);
+            let mut row = [(0u32, 0.0f64); 3];
+            let mut len = 0;
+            for (b, pb) in slip_moves(dynamics, Action::ALL[a]) {
+                if pb != 0.0 {
+                    row[len] = (neighbors[b as usize] as u32, pb);
+                    len += 1;
+                }
+            }
+            let len = sort_merge_small(&mut row[..len]);
+            let mut prob = [0.0; 3];
+            for (p, &(_, q)) in prob.iter_mut().zip(&row[..len]) {
+                *p = q;
+            }
+            row[cdf_index(&prob[..len], u)].0 as usize
+        }
+    };
+    if can_push(map, dynamics, moved) && rng.random::<f64>() < dynamics.wind {
+        let e = Action::ALL[rng.random_range(0..4)];
+        let next = map.neighbor(moved, e);
+        return (Transition { next, moved, push: (next != moved).then_some(e) }, None);
+    }
+    (Transition { next: moved, moved, push: None }, None)
 }
 
 impl TransitionModel {
@@ -274,9 +341,12 @@ impl TransitionModel {
     }
 
     /// The probability `T[s, a, s']`.
+    #[inline]
     pub fn prob(&self, s: usize, a: usize, s_next: usize) -> f64 {
         let (next, prob) = self.row(s, a);
-        next.iter().position(|&t| t as usize == s_next).map_or(0.0, |i| prob[i])
+        // The row's states are distinct, so this sum is the one matching entry (or 0), taken
+        // without a data-dependent exit.
+        next.iter().zip(prob).map(|(&t, &p)| if t as usize == s_next { p } else { 0.0 }).sum()
     }
 
     /// The dense `S × 4 × S` matrix, row-major, for maps small enough to hold one.

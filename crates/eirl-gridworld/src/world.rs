@@ -4,7 +4,7 @@ use crate::dynamics::{Dynamics, RewardSchedule};
 use crate::env::Env;
 use crate::error::{Error, Result};
 use crate::map::{Action, GridMap};
-use crate::model::{Transition, TransitionModel};
+use crate::model::{self, Transition, TransitionModel};
 use rand::Rng;
 
 /// The default step limit of a map: 100 for maps of at most 16 cells (Gymnasium
@@ -176,7 +176,16 @@ impl GridWorld {
     /// ```
     #[inline]
     pub fn sample_step<R: Rng>(&self, s: usize, a: usize, rng: &mut R) -> Transition {
-        self.params.dynamics.sample_step(&self.map, s, a, rng)
+        self.sample_step_with_prob(s, a, rng).0
+    }
+
+    /// As [`GridWorld::sample_step`], with the model probability `T[s, a, next]` of the state
+    /// drawn (for [`Env::step`]'s `info.prob`).
+    #[inline]
+    pub(crate) fn sample_step_with_prob<R: Rng>(&self, s: usize, a: usize, rng: &mut R) -> (Transition, f64) {
+        let world = Some((&self.model, self.intended(s, a)));
+        let (t, p) = model::draw(&self.params.dynamics, &self.map, s, a, rng, world);
+        (t, p.unwrap_or_else(|| self.model.prob(s, a, t.next)))
     }
 
     /// A sampling environment over this world.

@@ -106,9 +106,36 @@ fn without_wind_it_is_the_models_own_draw() {
         let (mut a_rng, mut b_rng) = (ChaCha8Rng::seed_from_u64(9), ChaCha8Rng::seed_from_u64(9));
         for i in 0..20_000usize {
             let (s, a) = (i % w.n_states(), (i / 7) % 4);
-            let t = w.sample_step(s, a, &mut a_rng);
+            // the reference path (no model): its move row is the wind-free model's row
+            let t = w.dynamics().sample_step(w.map(), s, a, &mut a_rng);
             assert_eq!(t.next, w.model().sample(s, a, b_rng.random()), "draw {i} at ({s}, {a})");
             assert_eq!((t.moved, t.push), (t.next, None));
+        }
+    }
+}
+
+#[test]
+fn the_worlds_shortcuts_draw_what_the_reference_draws() {
+    // GridWorld::sample_step uses the model's row without wind and the intended-move table
+    // without slip; the same stream must give the same transitions as Dynamics::sample_step
+    for dynamics in [
+        Dynamics::default(),
+        Dynamics::windy(0.3),
+        Dynamics::windy(1.0),
+        Dynamics::slippery(1.0 / 3.0, 0.0),
+        Dynamics::slippery(1.0 / 3.0, 0.2),
+        Dynamics::slippery(0.8, 1.0),
+    ] {
+        let w = world("8x8", dynamics);
+        let (mut a_rng, mut b_rng) = (ChaCha8Rng::seed_from_u64(11), ChaCha8Rng::seed_from_u64(11));
+        for i in 0..20_000usize {
+            let (s, a) = ((i * 7) % w.n_states(), (i / 3) % 4);
+            let fast = w.sample_step(s, a, &mut a_rng);
+            assert_eq!(
+                fast,
+                dynamics.sample_step(w.map(), s, a, &mut b_rng),
+                "{dynamics:?}: draw {i} at ({s}, {a})"
+            );
         }
     }
 }
