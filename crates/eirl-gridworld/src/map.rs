@@ -290,36 +290,25 @@ impl GridMap {
     /// The cell reached from `s` by one move in direction `a`; a move into the border stays put.
     #[inline]
     pub fn neighbor(&self, s: usize, a: Action) -> usize {
+        self.step_from(s, s / self.cols, s % self.cols, a)
+    }
+
+    /// The four cells [`GridMap::neighbor`] reaches from `s`, in action order (one division).
+    #[inline]
+    pub fn neighbors(&self, s: usize) -> [usize; 4] {
         let (r, c) = (s / self.cols, s % self.cols);
+        Action::ALL.map(|a| self.step_from(s, r, c, a))
+    }
+
+    /// The move rule: from `s` at `(r, c)` one cell in direction `a`, staying put at the border.
+    #[inline]
+    fn step_from(&self, s: usize, r: usize, c: usize, a: Action) -> usize {
         match a {
-            Action::Left => {
-                if c > 0 {
-                    s - 1
-                } else {
-                    s
-                }
-            }
-            Action::Down => {
-                if r + 1 < self.rows {
-                    s + self.cols
-                } else {
-                    s
-                }
-            }
-            Action::Right => {
-                if c + 1 < self.cols {
-                    s + 1
-                } else {
-                    s
-                }
-            }
-            Action::Up => {
-                if r > 0 {
-                    s - self.cols
-                } else {
-                    s
-                }
-            }
+            Action::Left if c > 0 => s - 1,
+            Action::Down if r + 1 < self.rows => s + self.cols,
+            Action::Right if c + 1 < self.cols => s + 1,
+            Action::Up if r > 0 => s - self.cols,
+            _ => s,
         }
     }
 
@@ -355,6 +344,39 @@ impl std::fmt::Display for GridMap {
             writeln!(f, "{row}")?;
         }
         Ok(())
+    }
+}
+
+impl GridMap {
+    /// The map a command line names: a file of `S F H G` rows when `spec` names an existing file
+    /// (blank lines and `#` comments skipped, as [`GridMap::parse`]), else a built-in name or
+    /// `random:SIZE:P:SEED` (the [`std::str::FromStr`] forms). A `spec` that looks like a path
+    /// (it holds `/` or `\\`, or ends in `.txt` or `.map`) but names no file is an error, not a
+    /// specification.
+    ///
+    /// # Errors
+    /// [`Error::MapFile`] for a missing or unreadable file (not text, say); the map's own errors
+    /// for bad content or a bad specification.
+    ///
+    /// # Examples
+    /// ```
+    /// use eirl_gridworld::GridMap;
+    /// assert_eq!(GridMap::load("4x4").unwrap(), GridMap::builtin("4x4").unwrap());
+    /// assert!(GridMap::load("maps/none.txt").unwrap_err().to_string().contains("does not exist"));
+    /// ```
+    pub fn load(spec: &str) -> Result<Self> {
+        let spec = spec.trim();
+        let path = std::path::Path::new(spec);
+        let file_error = |why: String| Error::MapFile { path: spec.to_owned(), why };
+        if path.is_file() {
+            let bytes = std::fs::read(path).map_err(|e| file_error(format!("cannot be read: {e}")))?;
+            let text = String::from_utf8(bytes).map_err(|e| file_error(format!("is not text: {e}")))?;
+            return Self::parse(&text);
+        }
+        if spec.contains(['/', '\\']) || spec.ends_with(".txt") || spec.ends_with(".map") {
+            return Err(file_error("does not exist".into()));
+        }
+        spec.parse()
     }
 }
 

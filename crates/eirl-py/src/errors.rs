@@ -126,6 +126,7 @@ pub(crate) fn gridworld_err(e: eirl_gridworld::Error) -> PyErr {
         | Error::NoGoal
         | Error::UnknownMap(_)
         | Error::BadMapSpec { .. }
+        | Error::MapFile { .. }
         | Error::Unsolvable { .. } => MapError::new_err(e),
         Error::SizeLimit { .. } | Error::OutOfMemory { .. } => TooLargeError::new_err(e),
         _ => GridWorldError::new_err(e),
