@@ -14,7 +14,7 @@ use crate::rl::{PyQLearning, epsilon_from};
 use eirl_gridworld::Action;
 use eirl_irl::{
     ApprenticeshipParams, ApprenticeshipReport, CommandChannel, ConfusionChannel, DemoStep, Demonstrations,
-    Error, Features, InnerSolver, Method, OperatorModel, PerfectChannel, Policy, ProtocolParams, Trajectory,
+    Features, InnerSolver, Method, OperatorModel, PerfectChannel, Policy, ProtocolParams, Trajectory,
     TrajectoryMeta, Voting,
 };
 use eirl_rl::{QParams, ViParams};
@@ -69,7 +69,7 @@ fn opt<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str, what: 
             Ok(x) => Ok(Some(x)),
             Err(e) => {
                 let e: PyErr = e.into();
-                Err(invalid(d.py(), format!("{what}: `{key}` = {v} does not fit ({e})")))
+                Err(invalid(format!("{what}: `{key}` = {v} does not fit ({e})")))
             }
         },
         _ => Ok(None),
@@ -78,7 +78,7 @@ fn opt<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str, what: 
 
 /// As [`opt`], a missing key an error too.
 fn req<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str, what: &str) -> PyResult<T> {
-    opt(d, key, what)?.ok_or_else(|| invalid(d.py(), format!("{what} lacks `{key}`")))
+    opt(d, key, what)?.ok_or_else(|| invalid(format!("{what} lacks `{key}`")))
 }
 
 /// A trajectory from its metadata dict and step dicts (the keys of `metadata` and `steps`).
