@@ -15,8 +15,9 @@
 //!
 //! is built once as a sparse [`TransitionModel`]. The move-then-push sampler
 //! [`GridWorld::sample_step`] (and [`Dynamics::sample_step`]) draws the same law in two stages and
-//! says whether and where the wind pushed; the sampling [`Env`], the operators' trials and the
-//! rollouts all step through it. Slip and wind are written once, in the code that builds the model
+//! says whether and where the wind pushed; the sampling [`Env`], the operators' trials and
+//! `eirl_rl::rollout` step through it (Q-learning and Monte-Carlo evaluation draw `s'` from the
+//! model's rows: the same law in one draw). Slip and wind are written once, in the code that builds the model
 //! and that the sampler shares, and a test checks the sampler's frequencies against the model.
 //! Holes and goals are absorbing (self-loops, reward 0).
 //!
