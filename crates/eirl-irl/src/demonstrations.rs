@@ -245,6 +245,50 @@ impl Demonstrations {
         Ok(demos)
     }
 
+    /// Seeded rollouts of a deterministic `policy` on `world` as a demonstration set (for MCAP
+    /// export): trajectory `i` is [`eirl_rl::rollout`]`(world, policy, seeds[i])`, named
+    /// `operator`, with trial `i`, the world's wind and its seed; each step's `wind_pushed` is the
+    /// sampler's own push (slip or no slip).
+    ///
+    /// # Errors
+    /// [`eirl_rl::rollout`]'s errors (a policy that does not fit the world, an interrupt).
+    ///
+    /// # Examples
+    /// ```
+    /// use eirl_gridworld::{Dynamics, GridMap, GridWorld, WorldParams};
+    /// use eirl_irl::Demonstrations;
+    /// let map = GridMap::builtin("8x8").unwrap();
+    /// let world = GridWorld::new(map.clone(), WorldParams { dynamics: Dynamics::windy(0.3), ..Default::default() }).unwrap();
+    /// let policy = eirl_rl::astar_policy(&map);
+    /// let demos = Demonstrations::from_rollouts(&world, &policy, &[1, 2, 3], "astar").unwrap();
+    /// assert_eq!(demos.len(), 3);
+    /// demos.validate(&world).unwrap();
+    /// ```
+    pub fn from_rollouts(world: &GridWorld, policy: &[u8], seeds: &[u64], operator: &str) -> Result<Self> {
+        let mut trajectories = eirl_gridworld::limits::try_vec("the rollouts", seeds.len())?;
+        for (i, &seed) in seeds.iter().enumerate() {
+            let t = eirl_rl::rollout(world, policy, seed)?;
+            let steps = t
+                .actions
+                .iter()
+                .zip(&t.pushed)
+                .enumerate()
+                .map(|(k, (&a, &pushed))| DemoStep {
+                    wind_pushed: pushed,
+                    ..DemoStep::new(t.states[k], a, t.states[k + 1])
+                })
+                .collect();
+            let meta = TrajectoryMeta {
+                operator: operator.to_owned(),
+                trial: u32::try_from(i).unwrap_or(u32::MAX),
+                wind: world.dynamics().wind,
+                seed: Some(seed),
+            };
+            trajectories.push(Trajectory { meta, steps });
+        }
+        Ok(Self { trajectories })
+    }
+
     /// One trajectory per action string, numbered as trials of operator `"actions"`.
     ///
     /// # Errors

@@ -1,11 +1,11 @@
 //! Simulated operators, the protocol, channels, qualification and reward recovery.
 #![expect(clippy::unwrap_used, reason = "test helpers outside #[test] functions unwrap known-good values")]
 
-use eirl_gridworld::{Action, GridMap, GridWorld};
+use eirl_gridworld::{Action, Dynamics, GridMap, GridWorld};
 use eirl_irl::{
-    ApprenticeshipParams, CommandChannel, ConfusionChannel, ExpertGuide, Features, OperatorModel,
-    PerfectChannel, Policy, ProtocolParams, Status, apprenticeship, eirl_plan, empirical_expectations,
-    feature_expectations, simulate_operators,
+    ApprenticeshipParams, CommandChannel, ConfusionChannel, Demonstrations, ExpertGuide, Features,
+    OperatorModel, PerfectChannel, Policy, ProtocolParams, Status, apprenticeship, eirl_plan,
+    empirical_expectations, feature_expectations, simulate_operators,
 };
 use eirl_rl::{Behaviour, QParams};
 use rand::SeedableRng;
@@ -157,4 +157,33 @@ fn expert_actions_count_each_trajectory_once_per_state_by_its_last_visit() {
     let straight = eirl_irl::Demonstrations::from_actions(&world, &["RRRRRRRDDDDDDD"]).unwrap();
     let a = straight.most_frequent_actions(64);
     assert_eq!((a[0], a[7], a[15], a[63]), (Some(2), Some(1), Some(1), None));
+}
+
+#[test]
+fn rollout_demonstrations_flag_exactly_the_samplers_pushes() {
+    // Independent replay: the same seeded stream through GridWorld::sample_step gives the same
+    // states, and a push is flagged exactly where the sampler pushed (slip included, where a
+    // landing cell other than the move's is no evidence of wind).
+    let map = GridMap::builtin("8x8").expect("the 8x8 map");
+    let world = GridWorld::new(
+        map.clone(),
+        eirl_gridworld::WorldParams { dynamics: Dynamics::slippery(0.6, 0.3), ..Default::default() },
+    )
+    .expect("a valid world");
+    let policy = eirl_rl::astar_policy(&map);
+    let seeds: Vec<u64> = (0..20).collect();
+    let demos = Demonstrations::from_rollouts(&world, &policy, &seeds, "astar").expect("rollouts");
+    demos.validate(&world).expect("the rollouts are valid demonstrations");
+    let (mut pushes, mut slips) = (0, 0);
+    for (t, &seed) in demos.trajectories.iter().zip(&seeds) {
+        assert_eq!((t.meta.seed, t.meta.wind, t.meta.operator.as_str()), (Some(seed), 0.3, "astar"));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        for st in &t.steps {
+            let want = world.sample_step(st.s, usize::from(st.a), &mut rng);
+            assert_eq!((st.s_next, st.wind_pushed), (want.next, want.push.is_some()));
+            pushes += usize::from(st.wind_pushed);
+            slips += usize::from(!st.wind_pushed && st.s_next != world.intended(st.s, usize::from(st.a)));
+        }
+    }
+    assert!(pushes > 0 && slips > 0, "{pushes} pushes, {slips} slips");
 }

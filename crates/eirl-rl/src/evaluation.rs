@@ -79,6 +79,9 @@ pub struct Trajectory {
     pub states: Vec<usize>,
     /// Actions `a_0 … a_{T−1}`.
     pub actions: Vec<u8>,
+    /// Whether the wind pushed the agent after its move at step `t`, one per action (the
+    /// sampler's own push, [`eirl_gridworld::Transition::push`]).
+    pub pushed: Vec<bool>,
     /// How it ended.
     pub outcome: Outcome,
 }
@@ -567,6 +570,7 @@ pub fn rollout(world: &GridWorld, policy: &[u8], seed: u64) -> Result<Trajectory
     let mut s = map.start();
     let mut states = vec![s];
     let mut actions = Vec::new();
+    let mut pushed = Vec::new();
     let mut outcome = Outcome::Truncated;
     for t in 1..=world.max_steps() {
         if t % limits::INTERRUPT_EVERY == 0 {
@@ -575,10 +579,13 @@ pub fn rollout(world: &GridWorld, policy: &[u8], seed: u64) -> Result<Trajectory
         // Grown as needed (never reserved from the step limit), up to the size policy.
         limits::try_grow("a rollout's states", &mut states, limits::MAX_TRAJECTORY_STEPS)?;
         limits::try_grow("a rollout's actions", &mut actions, limits::MAX_TRAJECTORY_STEPS)?;
+        limits::try_grow("a rollout's pushes", &mut pushed, limits::MAX_TRAJECTORY_STEPS)?;
         let a = policy[s];
-        s = world.sample_step(s, usize::from(a), &mut rng).next;
+        let t = world.sample_step(s, usize::from(a), &mut rng);
+        s = t.next;
         states.push(s);
         actions.push(a);
+        pushed.push(t.push.is_some());
         match map.tile(s) {
             Tile::Goal => outcome = Outcome::Goal,
             Tile::Hole => outcome = Outcome::Hole,
@@ -586,7 +593,7 @@ pub fn rollout(world: &GridWorld, policy: &[u8], seed: u64) -> Result<Trajectory
         }
         break;
     }
-    Ok(Trajectory { states, actions, outcome })
+    Ok(Trajectory { states, actions, pushed, outcome })
 }
 
 /// Monte-Carlo evaluation over `rollouts ≥ 1` seeded episodes, in parallel with rayon.
