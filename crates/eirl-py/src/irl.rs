@@ -11,7 +11,6 @@ use std::sync::Arc;
 use crate::errors::{invalid, irl_err};
 use crate::gridworld::{PyGridMap, PyGridWorld};
 use crate::rl::{PyQLearning, epsilon_from};
-use eirl_gridworld::Action;
 use eirl_irl::{
     ApprenticeshipParams, ApprenticeshipReport, CommandChannel, ConfusionChannel, DemoStep, Demonstrations,
     Features, InnerSolver, Method, OperatorModel, PerfectChannel, Policy, ProtocolParams, Trajectory,
@@ -603,38 +602,11 @@ fn rollout_demonstrations(
     let world = Arc::clone(&world.world);
     let policy = crate::rl::policy_from(policy)?;
     let operator = operator.to_owned();
-    let trajectories = crate::interrupt::run(py, || {
-        let map = world.map();
-        let (slippery, wind) = (world.dynamics().slippery, world.dynamics().wind);
-        seeds
-            .iter()
-            .enumerate()
-            .map(|(i, &seed)| {
-                let t = eirl_rl::rollout(&world, &policy, seed)?;
-                let steps = t
-                    .actions
-                    .iter()
-                    .enumerate()
-                    .map(|(k, &a)| {
-                        let (s, s_next) = (t.states[k], t.states[k + 1]);
-                        let mut step = DemoStep::new(s, a, s_next);
-                        step.wind_pushed =
-                            !slippery && s_next != map.neighbor(s, Action::ALL[usize::from(a) & 3]);
-                        step
-                    })
-                    .collect();
-                let meta = TrajectoryMeta {
-                    operator: operator.clone(),
-                    trial: u32::try_from(i).unwrap_or(u32::MAX),
-                    wind,
-                    seed: Some(seed),
-                };
-                Ok(Trajectory { meta, steps })
-            })
-            .collect::<Result<Vec<_>, eirl_rl::Error>>()
-    })?
-    .map_err(crate::errors::rl_err)?;
-    Ok(PyDemonstrations { inner: Demonstrations::new(trajectories) })
+    // The rollouts' pushes are recorded exactly (eirl_rl::Trajectory::pushed), not guessed.
+    let inner =
+        crate::interrupt::run(py, || Demonstrations::from_rollouts(&world, &policy, &seeds, &operator))?
+            .map_err(irl_err)?;
+    Ok(PyDemonstrations { inner })
 }
 
 /// The trajectories `indices` (in that order; negative indices count from the end) of `demos`,
