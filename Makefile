@@ -8,7 +8,7 @@ OUT ?= eirl-out
 CARGO_TEST_FLAGS ?= --workspace --exclude eirl-py
 FUZZ_CASES ?= 20000
 
-.PHONY: help demo test lint fmt rust-test bench-test build wheel ray venv stubtest pytest fuzz bench clean
+.PHONY: help demo test lint fmt rust-test bench-test build wheel ray venv stubtest pytest fuzz bench readme-numbers clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -64,6 +64,9 @@ fuzz: wheel ## fuzz the map parser, MCAP reader and model loader longer (FUZZ_CA
 bench: ## criterion benches and the Python comparison benchmarks
 	cargo bench -p eirl-benches
 	$(PY) benches/python/bench_env.py
+
+readme-numbers: build ## rerun eirl demo for every figure the README quotes into docs/readme_numbers.json
+	$(PY) scripts/readme_numbers.py
 
 clean: ## remove build outputs
 	cargo clean

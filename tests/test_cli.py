@@ -161,3 +161,55 @@ def test_bad_input_in_a_real_process(files: dict[str, Path]) -> None:
     )
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+
+
+#: Every integer option of every command, with a value out of its range (negative, past 64 bits).
+BAD_INTS: list[tuple[list[str], str]] = [
+    *[([cmd, *extra, "--seed", v], "seed") for cmd, extra in (("demo", []), ("plan", ["--method", "astar"]),
+      ("evaluate", ["--method", "astar"]), ("transfer", [])) for v in ("-1", str(2**64))],  # fmt: skip
+    *[([cmd, *extra, opt, v], opt) for cmd, extra in (("demo", []), ("plan", ["--method", "shaped"]))
+      for opt in ("--episodes",) for v in ("-1", str(2**64))],  # fmt: skip
+    *[(["demo", opt, v], opt) for opt in ("--votes", "--rollouts") for v in ("-1", str(2**64))],
+    *[(["evaluate", "--method", "astar", "--rollouts", v], "rollouts") for v in ("-1", str(2**64))],
+    *[(["irl", "{demos}", "--max-iter", v], "max-iter") for v in ("-1", str(2**64))],
+    *[(["transfer", opt, v], opt) for opt in ("--episodes", "--shaped-seeds", "--jobs") for v in ("-1", str(2**64))],
+]
+TRAIN_BAD_INTS: list[tuple[list[str], str]] = [
+    *[(["train-decoder", opt, v], opt) for opt in ("--seed", "--folds", "--fold-limit", "--recordings-per-set",
+      "--epochs-dense", "--epochs-admm", "--epochs-retrain", "--batch", "--n", "--threads", "--jobs")
+      for v in ("-1", str(2**64))],  # fmt: skip
+    (["train-decoder", "--seed", str(2**32)], "--seed"),
+    (["train-decoder", "--export-holdout-fold", "-1"], "holdout"),
+]
+
+
+def check_one_line(argv: list[str], needle: str, files: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    argv = [a.format(**{k: str(v) for k, v in files.items()}) for a in argv]
+    rc, out, err = cli([*argv, "--out", str(files["tmp"] / "o")], capsys)
+    assert rc == 2, (argv, out, err)
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert needle.lstrip("-") in err, err
+    assert not (files["tmp"] / "o").exists()
+
+
+@pytest.mark.parametrize(("argv", "needle"), BAD_INTS, ids=[" ".join(a) for a, _ in BAD_INTS])
+def test_every_integer_option_out_of_range_is_a_one_line_error(
+    argv: list[str], needle: str, files: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    check_one_line(argv, needle, files, capsys)
+
+
+@pytest.mark.parametrize(("argv", "needle"), TRAIN_BAD_INTS, ids=[" ".join(a) for a, _ in TRAIN_BAD_INTS])
+def test_every_train_decoder_integer_out_of_range_is_a_one_line_error(
+    argv: list[str], needle: str, files: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("torch")
+    check_one_line(argv, needle, files, capsys)
+
+
+def test_train_decoder_without_data_names_the_option(
+    files: dict[str, Path], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    pytest.importorskip("torch")
+    monkeypatch.delenv("EIRL_BONN_DIR", raising=False)
+    check_one_line(["train-decoder"], "--data DIR or set EIRL_BONN_DIR", files, capsys)

@@ -172,3 +172,28 @@ def test_committed_navigation_decoder_loads() -> None:
     nz, total = d.nonzero_weights
     assert abs(nz / total - 0.4) < 1e-3
     assert 0 <= d.predict(window(0)) < 4
+
+
+def test_the_numpy_peers_of_the_decoder_bench_are_right() -> None:
+    """``benches/python/bench_decoder.py`` times eirl against numpy WNFG builds (O(N·n) and
+    all-pairs O(N²)) and graph convolutions: each gives eirl's result, or the ratio means nothing."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parent.parent / "benches" / "python" / "bench_decoder.py"
+    spec = importlib.util.spec_from_file_location("bench_decoder", path)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    rng = np.random.default_rng(3)
+    for big_n, n in ((256, 10), (40, 1), (12, 11), (5, 4)):
+        x = np.round(np.cumsum(rng.normal(0, 20, big_n))).astype(np.float32)
+        theta = rng.normal(1.0, 0.3, big_n)
+        ours = eirl.wnfg(x, n)
+        for build in (bench.numpy_wnfg, bench.numpy_wnfg_vectorised):
+            got = build(x.astype(np.float64), n)
+            np.testing.assert_array_equal(got[0], ours[0])
+            np.testing.assert_array_equal(got[1], ours[1])
+            np.testing.assert_allclose(got[2], ours[2], rtol=1e-6)
+        conv = eirl.graph_conv(x, theta.astype(np.float32), n)
+        for peer in (bench.numpy_graph_conv_dense, bench.numpy_graph_conv_shifts):
+            np.testing.assert_allclose(peer(x.astype(np.float64), theta, n), conv, rtol=1e-4, atol=1e-3)

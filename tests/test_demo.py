@@ -20,10 +20,12 @@ from eirl.cli import main
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE_MODEL = ROOT / "tests" / "fixtures" / "decoder" / "pruned.safetensors"
 SHIPPED = sorted(ROOT.glob("models/*/decoder.safetensors"))
-# The confusion-channel run uses the fixture decoder, whose stored confusion matrix is the
-# identity: the pipeline is exercised end to end with a channel that lets the operators succeed.
-# The shipped decoder's own matrix is tried in `test_confusion_channel_with_the_shipped_decoder`.
-MODEL = FIXTURE_MODEL
+# The confusion-channel runs use the shipped decoder's measured cross-validation confusion
+# matrix (76.4 % per window), the channel the README's numbers are about, and are compared with
+# the numbers `scripts/readme_numbers.py` committed in docs/readme_numbers.json for the same
+# flags (which tests/test_readme_numbers.py checks against the README).
+MODEL = ROOT / "models" / "abcd-p0.6" / "decoder.safetensors"
+NUMBERS = ROOT / "docs" / "readme_numbers.json"
 METHODS = ("experts", "eirl_lam0", "eirl_lam0.5", "eirl_lam1", "q_learning", "astar", "risk_neutral")
 WINDS = ("0", "0.1", "0.2", "0.3")
 FILES = ("results.json", "report.md", "report.html", "paths.png", "wind.png", "demonstrations.mcap", "qualified.mcap")
@@ -45,7 +47,7 @@ def confusion_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[
     out = tmp_path_factory.mktemp("confusion") / "out"
     env_bonn = os.environ.pop("EIRL_BONN_DIR", None)
     try:
-        results = run_demo(out, "--decoder", str(MODEL), "--channel", "auto")
+        results = run_demo(out, "--decoder", str(MODEL), "--channel", "confusion")
     finally:
         if env_bonn is not None:
             os.environ["EIRL_BONN_DIR"] = env_bonn
@@ -121,16 +123,40 @@ def check_safety(results: dict[str, Any]) -> None:
         assert g["risk"] <= q["risk"], (lam, g["risk"], q["risk"])
 
 
+def committed_numbers(out: Path, results: dict[str, Any], name: str) -> None:
+    """The run's summary (as ``scripts/readme_numbers.py`` takes it) equals the committed one."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("readme_numbers", ROOT / "scripts" / "readme_numbers.py")
+    assert spec is not None and spec.loader is not None
+    numbers = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(numbers)
+    want = json.loads(NUMBERS.read_text(encoding="utf-8"))["runs"][name]
+    got = numbers.rounded(numbers.summary([], results, out))
+    for key in set(want) - {"command"}:
+        assert got[key] == want[key], (name, key, got[key], want[key])
+
+
 def test_confusion_channel_end_to_end(confusion_run: tuple[Path, dict[str, Any]]) -> None:
     out, results = confusion_run
     assert results["channel"]["kind"] == "confusion"
     assert "confusion channel" in results["channel"]["note"]
+    # The shipped decoder's measured matrix, not a perfect channel.
+    counts = np.asarray(eirl.Decoder.load(MODEL).confusion, dtype=float)
     m = np.asarray(results["channel"]["matrix"])
-    assert np.allclose(m.sum(axis=1), 1.0)
+    assert np.allclose(m, counts / counts.sum(axis=1, keepdims=True)) and not np.allclose(m, np.eye(len(m)))
     check_complete(out, results)
     check_report(out, results)
     check_safety(results)
     assert "confusion channel" in (out / "report.md").read_text()
+    # The README's numbers for seed 0 with 5 votes: 1 strict expert, so the relaxed set of the 4
+    # shortest of the 14 push-free goal-reaching trajectories; EIRL 4, shaped Q-learning 16, A* 18.
+    committed_numbers(out, results, "confusion_seed0_votes5")
+    q = results["qualified"]
+    assert (q["strict"], q["trajectories"], q["rule"]) == (1, 4, "relaxed: goal, no wind push, shortest observed")
+    risks = {k: m["greedy"]["risk"] for k, m in results["methods"].items()}
+    assert (risks["eirl_lam0"], risks["eirl_lam0.5"], risks["q_learning"], risks["astar"]) == (4, 4, 16, 18)
+    assert round(100 * results["channel"]["expected_accuracy"]["mean"], 1) == 89.6
 
 
 def test_mcap_outputs_read_back(confusion_run: tuple[Path, dict[str, Any]]) -> None:
@@ -327,28 +353,24 @@ def test_table1_and_fig8_from_the_sweep_beside_the_model(tmp_path: Path) -> None
     assert "eirl train-decoder --task ABCD" in md
 
 
-@pytest.mark.skipif(not SHIPPED, reason="no shipped decoder under models/")
-def test_confusion_channel_with_the_shipped_decoder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """With the shipped decoder's measured confusion matrix the run either completes — every file,
-    the expert-set rule recorded in results.json and the report — or, when the channel is so
-    noisy that no operator reaches the goal, stops with a one-line error and writes nothing."""
+def test_confusion_channel_with_one_vote(tmp_path: Path) -> None:
+    """The paper's one window per command on the shipped decoder's confusion matrix: the run
+    completes (no operator path is strict, so the relaxed set is used and said so) and gives
+    the committed numbers, EIRL's risk 4 against 16 and 18 among them."""
     out = tmp_path / "out"
     env_bonn = os.environ.pop("EIRL_BONN_DIR", None)
     try:
-        status = main(["demo", "--out", str(out), "--quiet", "--decoder", str(SHIPPED[0]), "--rollouts", "1000"])
+        results = run_demo(out, "--decoder", str(MODEL), "--channel", "confusion", "--votes", "1", "--rollouts", "1000")
     finally:
         if env_bonn is not None:
             os.environ["EIRL_BONN_DIR"] = env_bonn
-    err = capsys.readouterr().err
-    if status == 0:
-        results = json.loads((out / "results.json").read_text())
-        assert results["channel"]["kind"] == "confusion"
-        assert results["qualified"]["rule"] in (out / "report.md").read_text()
-        for name in FILES:
-            assert (out / name).is_file()
-    else:
-        assert status == 2 and "too noisy" in err and len(err.strip().splitlines()) == 1
-        assert not out.exists()
+    assert results["channel"]["kind"] == "confusion" and results["channel"]["votes"] == 1
+    assert results["qualified"]["rule"] in (out / "report.md").read_text()
+    for name in FILES:
+        assert (out / name).is_file()
+    committed_numbers(out, results, "confusion_seed0_votes1")
+    check_safety(results)
+    assert results["methods"]["eirl_lam0.5"]["greedy"]["risk"] == 4
 
 
 def test_table3_puts_the_demo_map_in_context(tmp_path: Path) -> None:

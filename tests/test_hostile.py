@@ -322,7 +322,11 @@ import os, sys
 block = os.environ.get("EIRL_HOSTILE_BLOCK")
 if block:
     sys.modules[block] = None  # as if the package were not installed
-from eirl.cli import main
+from eirl.cli import build_parser, main
+if os.environ.get("EIRL_HOSTILE_STARTED"):
+    build_parser()  # every subcommand module imported: what is left is main's own work
+    sys.stdout.write("\\n@@STARTED\\n")
+    sys.stdout.flush()
 sys.exit(main(sys.argv[1:]))
 """
 
@@ -361,22 +365,23 @@ def run_case(case: Case, workdir: Path) -> Outcome:
             body += "\n    result = None"
         cmd = [sys.executable, "-c", PRELUDE.format(body=body)]
     env = dict(os.environ, PYTHONUNBUFFERED="1", RAYON_NUM_THREADS="2", **case.env)
+    if case.interrupt and case.argv:
+        env["EIRL_HOSTILE_STARTED"] = "1"
     proc = subprocess.Popen(
         cmd, cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=_limits, env=env
     )
     try:
         if case.interrupt:
-            if case.argv:
-                time.sleep(INTERRUPT_AFTER + 2.0)  # the CLI imports and starts its long call
-            else:
-                assert proc.stdout is not None
-                deadline = time.monotonic() + TIMEOUT
-                line = b""
-                while time.monotonic() < deadline and b"@@STARTED" not in line:
-                    line = proc.stdout.readline()
-                    if not line and proc.poll() is not None:
-                        break
-                time.sleep(INTERRUPT_AFTER)
+            # Ctrl-C only once the child says it is about to start its long call (the CLI: once
+            # its modules are imported), however long a busy machine takes to get there.
+            assert proc.stdout is not None
+            deadline = time.monotonic() + TIMEOUT
+            line = b""
+            while time.monotonic() < deadline and b"@@STARTED" not in line:
+                line = proc.stdout.readline()
+                if not line and proc.poll() is not None:
+                    break
+            time.sleep(INTERRUPT_AFTER)
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
         try:

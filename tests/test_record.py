@@ -46,14 +46,16 @@ def drive_pty(args: list[str], keys: list[bytes], cwd: Path, timeout: float = 60
     and returns (exit status, everything it drew, stderr). Checks that the terminal's mode
     after the run is the mode before it."""
     master, slave = os.openpty()
-    before = termios.tcgetattr(slave)
-    proc = subprocess.Popen(
-        command(*args), stdin=slave, stdout=slave, stderr=subprocess.PIPE, cwd=cwd, preexec_fn=controlling_tty
-    )
-    screen = bytearray()
-    deadline = time.monotonic() + timeout
-    pending = list(keys)
-    try:
+    proc: subprocess.Popen[bytes] | None = None
+    err = ""
+    try:  # every descriptor is closed and the child reaped, whatever happens
+        before = termios.tcgetattr(slave)
+        proc = subprocess.Popen(
+            command(*args), stdin=slave, stdout=slave, stderr=subprocess.PIPE, cwd=cwd, preexec_fn=controlling_tty
+        )
+        screen = bytearray()
+        deadline = time.monotonic() + timeout
+        pending = list(keys)
         while time.monotonic() < deadline:
             ready, _, _ = select.select([master], [], [], 0.05)
             if ready:
@@ -67,17 +69,19 @@ def drive_pty(args: list[str], keys: list[bytes], cwd: Path, timeout: float = 60
             # keys go only once the first screen is drawn (the terminal is in cbreak mode then)
             if pending and b"q quits" in screen:
                 os.write(master, pending.pop(0))
-        rc = proc.wait(timeout=max(1.0, deadline - time.monotonic()))
+        # The whole deadline again for the exit (a busy machine is slow, never a reason to fail).
+        rc = proc.wait(timeout=timeout)
         after = termios.tcgetattr(slave)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        if proc is not None:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+            assert proc.stderr is not None
+            err = proc.stderr.read().decode()
+            proc.stderr.close()
         os.close(slave)
         os.close(master)
-        assert proc.stderr is not None
-        err = proc.stderr.read().decode()
-        proc.stderr.close()  # every descriptor closed, also when the run failed
     assert after == before, "eirl record left the terminal in another mode"
     return rc, screen.decode("utf-8", "replace"), err
 

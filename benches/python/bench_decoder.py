@@ -5,7 +5,8 @@
 
 Measures (best of several repeats, median inside each): one-window latency (torch on one thread,
 eirl on one core), batch-256 throughput (torch with 2 threads, eirl with rayon on the machine's
-cores), the WNFG build and the graph convolution per window against straightforward numpy, and the
+cores), the WNFG build (numpy O(N·n), the fair peer, and the all-pairs O(N²) one) and the graph
+convolution per window (numpy O(N·n) shifts, the fair peer, and a dense A) against numpy, and the
 model file sizes. Synthetic integer windows of Bonn-like scale; no data needed.
 """
 
@@ -45,13 +46,28 @@ def timeit(fn: Callable[[], object], repeat: int = 7, min_time: float = 0.2) -> 
 
 
 def numpy_wnfg(x: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A straightforward numpy CSR WNFG: all (i, j) pairs within the field, sorted by row."""
+    """The all-pairs numpy CSR WNFG: every (i, j) pair tested, those within the field kept,
+    O(N²) (kept beside the O(N·n) one to show what the naive version costs)."""
     big_n = len(x)
     i, j = np.indices((big_n, big_n))
     d = np.abs(i - j)
     keep = (d >= 1) & (d <= n)
     rows, cols = np.nonzero(keep)
     data = (x[rows] - x[cols]) / np.abs(rows - cols)
+    indptr = np.concatenate([[0], np.cumsum(keep.sum(1))])
+    return indptr, cols, data.astype(np.float32)
+
+
+def numpy_wnfg_vectorised(x: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The O(N·n) numpy CSR WNFG a user would write: the 2n neighbours of every sample at once
+    (offsets −n … −1, 1 … n, so each row's columns come out sorted), edges past the ends dropped."""
+    big_n = len(x)
+    offsets = np.concatenate([np.arange(-n, 0), np.arange(1, n + 1)])
+    cols = np.arange(big_n)[:, None] + offsets[None, :]
+    keep = (cols >= 0) & (cols < big_n)
+    rows = np.nonzero(keep)[0]
+    cols = cols[keep]
+    data = (x[rows] - x[cols]) / np.abs(offsets)[np.nonzero(keep)[1]]
     indptr = np.concatenate([[0], np.cumsum(keep.sum(1))])
     return indptr, cols, data.astype(np.float32)
 
@@ -121,9 +137,17 @@ def main() -> int:
     x64 = one.astype(np.float64)
     theta = rng.normal(1.0, 0.3, 256)
     theta32 = theta.astype(np.float32)
+    # Both numpy builds give eirl's graph (checked before timing).
+    ours = eirl.wnfg(one, 10)
+    for build in (numpy_wnfg, numpy_wnfg_vectorised):
+        got = build(x64, 10)
+        assert all(np.array_equal(a, b) for a, b in zip(got[:2], ours[:2])), build.__name__
+        assert np.allclose(got[2], ours[2], rtol=1e-6), build.__name__
     t_np_wnfg = timeit(lambda: numpy_wnfg(x64, 10))
+    t_np_vec = timeit(lambda: numpy_wnfg_vectorised(x64, 10))
     t_rs_wnfg = timeit(lambda: eirl.wnfg(one, 10))
-    rows.append(("WNFG CSR build, n=10", "numpy / eirl.wnfg", t_np_wnfg, t_rs_wnfg))
+    rows.append(("WNFG CSR build, n=10", "numpy O(N·n) / eirl.wnfg", t_np_vec, t_rs_wnfg))
+    rows.append(("WNFG CSR build, n=10", "numpy all pairs O(N²) / eirl.wnfg", t_np_wnfg, t_rs_wnfg))
     t_np_dense = timeit(lambda: numpy_graph_conv_dense(x64, theta, 10))
     t_np_shift = timeit(lambda: numpy_graph_conv_shifts(x64, theta, 10))
     t_rs_conv = timeit(lambda: eirl.graph_conv(one, theta32, 10))

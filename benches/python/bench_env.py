@@ -7,14 +7,17 @@ Measures, on the built-in 8x8 map with a random-action policy that resets on ter
 * the same through ``eirl.envs.WindyFrozenLakeEnv`` (``gym.make("eirl/WindyFrozenLake-v0")``),
   wind 0.1;
 * ``eirl.GridWorld.step`` called from Python, wind 0.1;
-* the Rust ``Env::step`` with wind 0.1, read from criterion's
-  ``target/criterion/gridworld_env_step_8x8/wind0.1/new/estimates.json`` (bench
-  ``gridworld/env_step_8x8/wind0.1`` of ``benches/gridworld.rs``); when absent, or with
-  ``--rerun``, it runs ``cargo bench -p eirl-benches --bench gridworld -- --noplot env_step_8x8``.
+* the Rust ``Env::step`` with wind 0.1: this script runs ``cargo bench -p eirl-benches --bench
+  gridworld -- --noplot env_step_8x8`` (bench ``gridworld/env_step_8x8/wind0.1`` of
+  ``benches/gridworld.rs``) between two Gymnasium measurements and reads the estimate that run
+  wrote (``target/criterion/.../new/estimates.json``, checked to be newer than the run's start):
+  both sides in the same run, never a result cached from another day.
 
-and prints each figure with its ratio to Gymnasium (issue 2: the Rust env at least 200x, aim 500x).
+and prints each figure with its ratio to Gymnasium (issue 2: the Rust env at least 200x, aim 500x);
+the Gymnasium figure is the mean of the rates measured before and after the cargo run, and both
+are printed (their spread is the machine's noise).
 
-Usage: ``python benches/python/bench_env.py [--steps 200000] [--rerun] [--no-cargo]``.
+Usage: ``python benches/python/bench_env.py [--steps 200000] [--no-cargo]``.
 """
 
 from __future__ import annotations
@@ -77,13 +80,15 @@ def criterion_dir() -> Path:
     return Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target")) / "criterion"
 
 
-def read_criterion() -> tuple[float, Path] | None:
-    """(ns per step, estimates.json) of the Rust bench, if criterion has a result."""
+def read_criterion(since: float) -> tuple[float, Path] | None:
+    """(ns per step, estimates.json) of the Rust bench, if criterion wrote one after ``since``."""
     for bench in criterion_dir().glob("*/*/new/benchmark.json"):
         meta = json.loads(bench.read_text())
         if meta.get("full_id") != BENCH_ID:
             continue
         estimates = bench.with_name("estimates.json")
+        if estimates.stat().st_mtime < since:
+            continue  # another day's result: not this run's
         est = json.loads(estimates.read_text())
         elements = meta["throughput"]["Elements"]
         point = (est.get("slope") or est["median"])["point_estimate"]
@@ -100,17 +105,22 @@ def run_criterion() -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=200_000, help="steps per timed run (default 200000)")
-    parser.add_argument("--rerun", action="store_true", help="rerun the criterion bench even if a result exists")
-    parser.add_argument("--no-cargo", action="store_true", help="never run cargo; skip the Rust figure if absent")
+    parser.add_argument("--no-cargo", action="store_true", help="never run cargo: no Rust figure")
     args = parser.parse_args()
 
-    rust = None if args.rerun else read_criterion()
-    if rust is None and not args.no_cargo:
+    gym_before = gymnasium_rate(args.steps)
+    rust = None
+    if not args.no_cargo:
+        started = time.time()
         run_criterion()
-        rust = read_criterion()
-
-    gym_rate = gymnasium_rate(args.steps)
-    rows: list[tuple[str, float]] = [("gymnasium FrozenLake-v1 8x8 env.step (gym.make)", gym_rate)]
+        rust = read_criterion(started)
+        if rust is None:
+            raise SystemExit(f"cargo bench ran but wrote no estimate for {BENCH_ID} under {criterion_dir()}")
+    gym_after = gymnasium_rate(args.steps)
+    gym_rate = (gym_before + gym_after) / 2
+    rows: list[tuple[str, float]] = [
+        (f"gymnasium FrozenLake-v1 8x8 env.step (gym.make; {gym_before:.4g} before, {gym_after:.4g} after)", gym_rate)
+    ]
     rows.append(("eirl/WindyFrozenLake-v0 8x8 wind 0.1 env.step (gym.make)", eirl_gym_rate(args.steps)))
     rows.append(("eirl.GridWorld.step from Python, 8x8 wind 0.1", eirl_python_rate(args.steps)))
     if rust is not None:
@@ -124,9 +134,9 @@ def main() -> None:
     if rust is not None:
         ratio = 1e9 / rust[0] / gym_rate
         verdict = "meets" if ratio >= 200 else "MISSES"
-        print(f"\nRust / gymnasium = {ratio:.0f}x: {verdict} the 200x target (aim 500x); Rust figure from {rust[1]}")
+        print(f"\nRust / gymnasium = {ratio:.0f}x: {verdict} the 200x target (aim 500x); Rust figure from {rust[1]}, this run")
     else:
-        print("\nno criterion result for the Rust env (run without --no-cargo)")
+        print("\n--no-cargo: no Rust figure")
 
 
 if __name__ == "__main__":

@@ -606,8 +606,10 @@ def run(args: argparse.Namespace) -> int:
     for name in ("shaped_seeds", "episodes"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
-    if args.jobs < 0:
-        raise ValueError(f"--jobs must be >= 0, got {args.jobs}")
+        if getattr(args, name) >= 2**63:
+            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is outside 1..2**63-1")
+    if not 0 <= args.jobs < 2**16:
+        raise ValueError(f"--jobs must be in 0..65535 (0: all cores), got {args.jobs}")
     if not 0 <= args.seed < 2**64:
         raise ValueError(f"--seed must be in [0, 2^64), got {args.seed}")
     if any(w >= 1.0 for w in args.winds):

@@ -56,6 +56,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Runs the tool; returns the exit status (0 on success)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # as typed, for a record of the run
     try:
         status = args.func(args)
     except EirlError as e:

@@ -136,14 +136,34 @@ fn parse(bytes: &[u8], path: &str) -> Result<Demonstrations> {
     use mcap::records::Record;
     let mut topics: BTreeMap<u16, (String, String)> = BTreeMap::new();
     let mut messages: Vec<(u16, Vec<u8>)> = Vec::new();
+    let mut stated: Option<u64> = None;
     for record in records(bytes, path)? {
         match record {
             Record::Channel(c) => {
                 topics.insert(c.id, (c.topic, c.message_encoding));
             }
             Record::Message { header, data } => messages.push((header.channel_id, data.into_owned())),
+            Record::Statistics(st) => stated = Some(st.message_count),
+            // A reader may skip records it does not know, but a demonstration set has none: an
+            // unknown opcode is a corrupt one (a chunk whose opcode byte flipped would otherwise
+            // vanish with its messages, and the file load as another, smaller set).
+            Record::Unknown { opcode, .. } => {
+                return Err(mcap_err(
+                    path,
+                    format!("a record of unknown opcode {opcode:#04x} (corrupt file?)"),
+                ));
+            }
             _ => {}
         }
+    }
+    // The summary's count, when the file has one, must be the count read.
+    if let Some(n) = stated
+        && n != messages.len() as u64
+    {
+        return Err(mcap_err(
+            path,
+            format!("the summary states {n} messages but the file holds {}", messages.len()),
+        ));
     }
     let mut episodes: Vec<(TrajectoryMeta, usize)> = Vec::new();
     let mut steps: Vec<Vec<DemoStep>> = Vec::new();

@@ -46,15 +46,16 @@ fn corrupt_bytes_never_panic() {
     let (_, d) = demos();
     let bytes = to_mcap_bytes(&d).unwrap();
     let (mut errors, mut tries) = (0, 0);
-    for i in (0..bytes.len()).step_by(3) {
+    for i in 0..bytes.len() {
         tries += 1;
         let mut b = bytes.clone();
         b[i] ^= 0xA5;
         match from_mcap_bytes(&b, "c.mcap") {
             Err(Error::Mcap { .. }) => errors += 1,
             // A flipped byte in the summary section (indexes, statistics), which a linear read
-            // does not use, is harmless.
-            Ok(_) => {}
+            // does not use, is harmless: the file must then read back as exactly what was
+            // written, never as other demonstrations.
+            Ok(back) => assert_eq!(back, d, "byte {i} flipped: the file loaded with other content"),
             Err(other) => panic!("unexpected error kind {other:?}"),
         }
     }

@@ -162,14 +162,84 @@ fn rollout_matches_the_env_step_for_step() {
     }
 }
 
+/// The step-limited evaluation by the plainest possible propagation: a dense distribution over
+/// every state of the map, pushed through the model row by row for `limit` steps (or until no
+/// mass is left on the ice), independent of the evaluator's live-state chain, its sparse/dense
+/// switch and its early stop. Returns the five fields and the largest number of live states that
+/// held mass at once (to show that the evaluator's dense branch was needed).
+fn dense_reference(w: &GridWorld, policy: &[u8], limit: usize) -> ([f64; 5], usize) {
+    let map = w.map();
+    let risk = map.risk_values();
+    let n = w.n_states();
+    let mut cur = vec![0.0f64; n];
+    cur[map.start()] = 1.0;
+    let (mut success, mut hole, mut steps, mut mean_risk) = (0.0, 0.0, 0.0, risk[map.start()]);
+    let mut widest = 1;
+    let mut t = 0;
+    while t < limit {
+        let alive: f64 = cur.iter().sum();
+        if alive == 0.0 {
+            break;
+        }
+        steps += alive;
+        let mut next = vec![0.0f64; n];
+        for s in 0..n {
+            if cur[s] == 0.0 {
+                continue;
+            }
+            let (to, prob) = w.model().row(s, usize::from(policy[s]));
+            for (&s2, &p) in to.iter().zip(prob) {
+                let (s2, m) = (s2 as usize, cur[s] * p);
+                mean_risk += m * risk[s2];
+                match map.tile(s2) {
+                    Tile::Goal => success += m,
+                    Tile::Hole => hole += m,
+                    _ => next[s2] += m,
+                }
+            }
+        }
+        cur = next;
+        widest = widest.max(cur.iter().filter(|&&m| m > 0.0).count());
+        t += 1;
+    }
+    let left: f64 = cur.iter().sum();
+    ([success, hole, if t == limit { left } else { 0.0 }, steps, mean_risk], widest)
+}
+
 #[test]
-fn large_map_stops_early_once_the_mass_is_gone() {
+fn large_map_propagation_equals_a_dense_reference_and_monte_carlo() {
+    // A 64x64 slippery map: the mass spreads over hundreds of live states, so the evaluator
+    // switches to its dense branch (at max(live / 16, 64) states with mass) and stops early
+    // once the mass on the ice is below MASS_CUTOFF.
     let map = GridMap::random(64, 0.9, 1).unwrap();
     let w = world(map.clone(), Dynamics::slippery(0.8, 0.1), None);
-    let ev = evaluate_exact(&w, &astar_policy(&map)).unwrap();
-    assert!(ev.unresolved < eirl_rl::MASS_CUTOFF);
-    let total = ev.success_rate + ev.hole_rate + ev.truncation_rate + ev.unresolved;
-    assert!((total - 1.0).abs() < 1e-9, "{ev:?}");
+    let pi = astar_policy(&map);
+    let ev = evaluate_exact(&w, &pi).unwrap();
+    let live = (0..w.n_states()).filter(|&s| !map.is_terminal(s)).count();
+    let (want, widest) = dense_reference(&w, &pi, w.max_steps());
+    assert!(widest >= (live / 16).max(64), "the dense branch is not reached: {widest} of {live} live states");
+    assert!(ev.truncation_rate == 0.0 && ev.unresolved < 1e-12, "{ev:?}");
+    // The reference ran to the step limit; the evaluator stopped with < 1e-15 mass left, which
+    // can change each probability by that much and the means by at most limit x that much.
+    for (k, (a, b)) in fields(&ev).iter().zip(want).enumerate() {
+        assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "field {k}: {ev:?} vs {want:?}");
+    }
+    // A sampled reference too (seeded; within 4 standard errors).
+    let mc = evaluate_monte_carlo(&w, &pi, 20_000, 11).unwrap();
+    within_4_se(&ev, &mc);
+    // A step limit that binds while the mass is spread: the dense branch's truncated result.
+    for limit in [40, 120] {
+        let short = evaluate_exact_with(&w, &pi, Horizon::Steps(limit)).unwrap();
+        let (want, widest) = dense_reference(&w, &pi, limit);
+        assert!(widest >= (live / 16).max(64), "limit {limit}: {widest} of {live}");
+        assert!(want[2] > 1e-3, "limit {limit} should bind: {want:?}");
+        for (k, (a, b)) in fields(&short).iter().zip(want).enumerate() {
+            assert!(
+                (a - b).abs() <= 1e-12 * b.abs().max(1.0),
+                "limit {limit} field {k}: {short:?} vs {want:?}"
+            );
+        }
+    }
 }
 
 #[test]
@@ -190,7 +260,7 @@ fn bad_policies_are_typed_errors() {
 /// The absorbing chain solved densely with nalgebra: `(I − Q) x = b` over the live states for
 /// the absorption into goals, holes, the expected steps and the expected entry risk.
 fn dense_infinite(w: &GridWorld, policy: &[u8]) -> [f64; 4] {
-    use nalgebra::{DMatrix, DVector};
+    use nalgebra::DMatrix;
     let map = w.map();
     let live: Vec<usize> = (0..w.n_states()).filter(|&s| !map.is_terminal(s)).collect();
     let mut idx = vec![usize::MAX; w.n_states()];
@@ -218,7 +288,6 @@ fn dense_infinite(w: &GridWorld, policy: &[u8]) -> [f64; 4] {
     }
     let x = a.lu().solve(&b).expect("I - Q is invertible on a chain that ends");
     let i0 = idx[map.start()];
-    let _ = DVector::<f64>::zeros(1);
     [x[(i0, 0)], x[(i0, 1)], x[(i0, 2)], x[(i0, 3)] + risk[map.start()]]
 }
 

@@ -32,8 +32,37 @@ from pathlib import Path
 from typing import Any
 
 
-def _default_data() -> str:
-    return os.environ.get("EIRL_BONN_DIR", str(Path("..") / "shared" / "data" / "bonn"))
+def _default_data() -> str | None:
+    return os.environ.get("EIRL_BONN_DIR") or None
+
+
+def recorded_command(argv: list[str]) -> str:
+    """The command line as ``metrics.json`` records it, the same on every machine: the data
+    folder as ``$EIRL_BONN_DIR`` (wherever it was), an absolute ``--out`` as its last component
+    (a relative one as given), every other argument as typed. ``argv`` is what follows
+    ``eirl train-decoder``."""
+    out: list[str] = []
+    it = iter(argv)
+    for arg in it:
+        name, eq, value = arg.partition("=")
+        if name in ("--data", "--out"):
+            if not eq:
+                value = next(it, "")
+            if name == "--data":
+                value = "$EIRL_BONN_DIR"
+            elif Path(value).is_absolute():
+                value = Path(value).name
+            out += [name, value]
+        else:
+            out.append(arg)
+    # shlex.join would quote the variable; it is the one word left for the shell to expand.
+    return " ".join("$EIRL_BONN_DIR" if a == "$EIRL_BONN_DIR" else shlex.quote(a) for a in ["eirl", "train-decoder", *out])
+
+
+def _own_argv(args: argparse.Namespace) -> list[str]:
+    """The arguments after ``train-decoder`` on the command line that parsed ``args``."""
+    argv = list(getattr(args, "argv", None) or sys.argv[1:])
+    return argv[argv.index("train-decoder") + 1 :] if "train-decoder" in argv else argv
 
 
 def _rates(text: str) -> list[float]:
@@ -188,9 +217,11 @@ def check_extra() -> None:
 def check_args(args: argparse.Namespace) -> None:
     """Every option of ``train-decoder``, checked before any output exists (``ValueError``)."""
 
-    def at_least(name: str, value: int | None, low: int) -> None:
+    def at_least(name: str, value: int | None, low: int, high: int = 2**31 - 1) -> None:
         if value is not None and value < low:
             raise ValueError(f"--{name} {value} must be at least {low}")
+        if value is not None and value > high:
+            raise ValueError(f"--{name} {value} must be at most {high}")
 
     at_least("folds", args.folds, 2)
     at_least("fold-limit", args.fold_limit, 1)
@@ -199,7 +230,7 @@ def check_args(args: argparse.Namespace) -> None:
     at_least("batch", args.batch, 1)
     at_least("threads", args.threads, 1)
     at_least("jobs", args.jobs, 1)
-    at_least("seed", args.seed, 0)
+    at_least("seed", args.seed, 0, 2**32 - 1)  # torch seeds are seed * 1000 + k: within 64 bits
     for name in ("epochs_dense", "epochs_admm", "epochs_retrain"):
         at_least(name.replace("_", "-"), getattr(args, name), 0)
     if args.n >= 256:
@@ -248,6 +279,8 @@ def train_decoder(args: argparse.Namespace) -> int:
     check_out_dir(Path(args.out), args.force)
     from .bonn import load_task
 
+    if args.data is None:
+        raise ValueError("no Bonn EEG folder: give --data DIR or set EIRL_BONN_DIR")
     data = load_task(args.data, args.task, args.recordings_per_set)
     with atomic_dir(Path(args.out), args.force) as out:
         return _train(args, data, out)
@@ -301,7 +334,7 @@ def _train(args: argparse.Namespace, data: Any, out: Path) -> int:
     cv_seconds = time.time() - started
     metrics: dict[str, Any] = {
         "task": args.task,
-        "command": "eirl train-decoder " + shlex.join(sys.argv[2:] if len(sys.argv) > 2 else []),
+        "command": recorded_command(_own_argv(args)),
         "settings": params.settings(),
         "folds": args.folds,
         "fold_limit": args.fold_limit,
@@ -381,6 +414,7 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     add_parser(sub)
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     return int(args.func(args))
 
 
