@@ -329,8 +329,10 @@ def test_decoder_channel_bad_input(pool: tuple[eirl.Decoder, np.ndarray, np.ndar
         eirl.DecoderChannel(decoder, windows, labels, ids=ids[:3])
 
 
-def test_table1_and_fig8_from_the_sweep_beside_the_model(tmp_path: Path) -> None:
+def test_table1_and_fig8_from_the_sweep_beside_the_model(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import shutil
+
+    monkeypatch.delenv("EIRL_BONN_DIR", raising=False)  # the fixture decoder on real EEG reaches no goal
 
     model_dir = tmp_path / "model"
     model_dir.mkdir()
