@@ -161,3 +161,21 @@ def test_shipped_decoder_equals_torch_in_its_own_configuration() -> None:
     clear = (top2[:, 1] - top2[:, 0]) > 1e-3 * scale[:, 0]
     assert clear.mean() > 0.99
     assert np.array_equal(got[clear].argmax(1), want[clear].argmax(1))
+
+
+def test_shipped_decoder_equals_torch_on_synthetic_windows() -> None:
+    """The same parity without the data (random-walk integer windows of Bonn-like scale), so a
+    machine without the Bonn folder checks the shipped configuration too."""
+    torch = pytest.importorskip("torch")
+    pytest.importorskip("safetensors")
+    from eirl.train.export import load_torch
+
+    decoder = eirl.Decoder.load(SHIPPED / "decoder.safetensors")
+    model = load_torch(SHIPPED / "decoder.safetensors")
+    rng = np.random.default_rng(11)
+    windows = np.round(np.cumsum(rng.normal(0, 40, (256, decoder.window)), axis=1)).astype(np.float32)
+    with torch.no_grad():
+        want = model(torch.from_numpy(windows)).numpy()
+    got = decoder.logits(windows)
+    scale = np.maximum(1.0, np.abs(want).max(axis=1, keepdims=True))
+    assert float((np.abs(got - want) / scale).max()) <= 1e-4

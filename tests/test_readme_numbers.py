@@ -144,8 +144,14 @@ def closest(text: str, want: str) -> str:
 @pytest.mark.parametrize("name", CLAIMS)
 def test_the_readme_says_what_the_file_says(name: str) -> None:
     where, build = CLAIMS[name]
-    want = build(numbers())
     text = text_of(where)
+    try:
+        want = build(numbers())
+    except (AssertionError, KeyError) as e:
+        raise AssertionError(
+            f"{where} ({name}): docs/readme_numbers.json no longer fits the sentence as written ({e!r}); rewrite "
+            f"the sentence, and its template {build.__name__}() in tests/test_readme_numbers.py"
+        ) from e
     assert want in text, (
         f"{where} ({name}) should say:\n  {want}\nThe closest it says:\n  {closest(text, want)}\n"
         "(the numbers are docs/readme_numbers.json's; regenerate it with python scripts/readme_numbers.py)"

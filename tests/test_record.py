@@ -196,10 +196,15 @@ def test_read_keys_decodes_arrows_and_letters() -> None:
     from eirl.record import read_keys
 
     r, w = os.pipe()
-    os.write(w, b"\x1b[A\x1bOBxH\x1b[Z\x1b")
-    os.close(w)
-    assert list(read_keys(r, interactive=False)) == ["up", "down", "x", "h"]
-    os.close(r)
+    try:
+        os.write(w, b"\x1b[A\x1bOBxH\x1b[Z\x1b")
+        os.close(w)
+        w = -1
+        assert list(read_keys(r, interactive=False)) == ["up", "down", "x", "h"]
+    finally:
+        for fd in (r, w):
+            if fd >= 0:
+                os.close(fd)
 
 
 @pytest.mark.parametrize(
