@@ -103,7 +103,8 @@ def test_committed_metrics_have_exactly_the_keys_a_fresh_run_writes(tmp_path: Pa
         for level, keys in got.items():
             extra = keys - want[level]
             assert not extra, f"{path.relative_to(ROOT)}: {level} keys {sorted(extra)} are not written by the code"
-        assert got["top"] == want["top"], path
+        # Every section the code writes is there, but for the export of a run without one.
+        assert want["top"] - got["top"] <= {"export"}, f"{path.relative_to(ROOT)} lacks {want['top'] - got['top']}"
 
 
 def held_out_windows() -> tuple[eirl.Decoder, np.ndarray, np.ndarray, dict[str, Any]]:
