@@ -39,6 +39,8 @@ impl Default for LoadOptions {
 pub struct Workspace {
     x: Vec<f32>,
     fft: Vec<Complex<f64>>,
+    /// The FFT's own scratch (so that a forward pass allocates nothing).
+    fft_scratch: Vec<Complex<f64>>,
     /// Padded inputs of the four conv blocks, then the flattened 32 × N/16 features.
     bufs: Vec<Vec<f32>>,
     acc: Vec<f32>,
@@ -228,6 +230,7 @@ impl Decoder {
         Workspace {
             x: vec![0.0; self.info.window],
             fft: Vec::with_capacity(self.info.window),
+            fft_scratch: self.spectrum.as_ref().map_or_else(Vec::new, Spectrum::scratch),
             bufs,
             acc: vec![0.0; self.info.window],
             hidden: vec![0.0; HIDDEN],
@@ -239,6 +242,13 @@ impl Decoder {
             return Err(Error::WindowLength { got: window.len(), expected: self.info.window });
         }
         check_finite(window, index)
+    }
+
+    /// The forward pass on a window whose length and finiteness the caller checked (for
+    /// [`crate::OnlineDecoder`], which checks samples as they arrive).
+    pub(crate) fn forward_checked(&self, window: &[f32], ws: &mut Workspace, logits: &mut [f32]) {
+        debug_assert!(window.len() == self.info.window && logits.len() == self.info.classes);
+        self.forward(window, ws, logits);
     }
 
     /// The forward pass on a checked window (the kernels compiled for the best instruction set the
@@ -349,7 +359,7 @@ impl Decoder {
     "aarch64+neon"
 ))]
 fn forward(dec: &Decoder, window: &[f32], ws: &mut Workspace, logits: &mut [f32]) {
-    let Workspace { x, fft, bufs, acc, hidden } = ws;
+    let Workspace { x, fft, fft_scratch, bufs, acc, hidden } = ws;
     match dec.info.scaling {
         Scaling::Raw => x.copy_from_slice(window),
         Scaling::Standardize => {
@@ -364,7 +374,7 @@ fn forward(dec: &Decoder, window: &[f32], ws: &mut Workspace, logits: &mut [f32]
     }
     if let Some(spec) = &dec.spectrum {
         acc.copy_from_slice(x);
-        spec.magnitudes(acc, fft, x);
+        spec.magnitudes(acc, fft, fft_scratch, x);
     }
     let pad0 = dec.convs[0].pad;
     graph_conv_into(x, &dec.theta, dec.info.n, &mut acc[..]);
@@ -385,7 +395,7 @@ fn forward(dec: &Decoder, window: &[f32], ws: &mut Workspace, logits: &mut [f32]
 }
 
 /// The index of the first largest value.
-fn argmax(v: &[f32]) -> usize {
+pub(crate) fn argmax(v: &[f32]) -> usize {
     let mut best = 0;
     for (i, &x) in v.iter().enumerate() {
         if x > v[best] {

@@ -58,11 +58,24 @@ impl Spectrum {
         Spectrum { fft: FftPlanner::new().plan_fft_forward(len), len }
     }
 
-    /// Writes |FFT(x)| into `out` (both of the planned length), using `buf` as scratch.
-    pub(crate) fn magnitudes(&self, x: &[f32], buf: &mut Vec<Complex<f64>>, out: &mut [f32]) {
+    /// A scratch buffer of the length the planned transform needs.
+    pub(crate) fn scratch(&self) -> Vec<Complex<f64>> {
+        vec![Complex::new(0.0, 0.0); self.fft.get_inplace_scratch_len()]
+    }
+
+    /// Writes |FFT(x)| into `out` (both of the planned length), using `buf` and `scratch` (of
+    /// [`Spectrum::scratch`]'s length; resized if not) as scratch.
+    pub(crate) fn magnitudes(
+        &self,
+        x: &[f32],
+        buf: &mut Vec<Complex<f64>>,
+        scratch: &mut Vec<Complex<f64>>,
+        out: &mut [f32],
+    ) {
         buf.clear();
         buf.extend(x.iter().map(|&v| Complex::new(f64::from(v), 0.0)));
-        self.fft.process(buf);
+        scratch.resize(self.fft.get_inplace_scratch_len(), Complex::new(0.0, 0.0));
+        self.fft.process_with_scratch(buf, scratch);
         for (o, c) in out.iter_mut().zip(buf.iter()) {
             *o = c.norm() as f32;
         }
@@ -72,8 +85,9 @@ impl Spectrum {
     pub fn apply(&self, x: &[f32]) -> Vec<f32> {
         let mut out = vec![0.0; self.len.min(x.len())];
         let mut buf = Vec::with_capacity(self.len);
+        let mut scratch = self.scratch();
         if x.len() == self.len {
-            self.magnitudes(x, &mut buf, &mut out);
+            self.magnitudes(x, &mut buf, &mut scratch, &mut out);
         }
         out
     }

@@ -30,6 +30,22 @@ pub enum Error {
         /// The sample.
         value: f32,
     },
+    /// A NaN or infinite sample pushed into an [`crate::OnlineDecoder`].
+    #[error("stream sample {index} is not finite ({value}): drop or repair it before pushing")]
+    NonFiniteSample {
+        /// The sample's index in the stream (0 for the first sample ever pushed).
+        index: u64,
+        /// The sample.
+        value: f32,
+    },
+    /// An invalid setting of an [`crate::OnlineDecoder`] (`hop`, `votes`).
+    #[error("{what} {why}")]
+    Setting {
+        /// The setting.
+        what: &'static str,
+        /// What is wrong and what is allowed.
+        why: String,
+    },
     /// A neighbourhood field outside 1..N−1, or a window too short to have one.
     #[error("neighbourhood field {n} is outside 1..{max} for a window of {len} samples")]
     Field {

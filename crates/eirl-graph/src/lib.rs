@@ -25,6 +25,10 @@
 //! density. [`Decoder::predict`] classifies one window; [`Decoder::predict_batch`] a batch in
 //! parallel with rayon.
 //!
+//! **Online.** [`OnlineDecoder`] decodes a sample stream: pushed in chunks of any size, it decides
+//! every `hop` samples on the last N, and turns runs of `votes` decisions into a command by
+//! [`plurality`] — with no allocation per decision (see [`online`]).
+//!
 //! ```no_run
 //! let decoder = eirl_graph::Decoder::load("models/abcd-p0.6/decoder.safetensors")?;
 //! let class = decoder.predict(&vec![0.0; decoder.window()])?;
@@ -41,6 +45,7 @@ mod error;
 mod graph_conv;
 mod linear;
 pub mod model_file;
+pub mod online;
 mod wnfg;
 
 pub use decoder::{CONV_BLOCKS, Decoder, HIDDEN, LoadOptions, Workspace, read_model_file};
@@ -48,6 +53,7 @@ pub use domain::{Domain, Spectrum, spectrum};
 pub use error::{Error, Result};
 pub use graph_conv::graph_conv;
 pub use model_file::{DecoderInfo, Scaling};
+pub use online::{Decision, DecisionRef, OnlineDecoder, plurality};
 pub use wnfg::{Csr, wnfg};
 
 /// The largest model file [`Decoder::load`] reads: 256 MiB (the shipped model is 92 KB; a
