@@ -5,6 +5,7 @@ The engines are Rust (the ``eirl._eirl`` extension); this package re-exports the
 
 from ._eirl import (
     ApprenticeshipResult,
+    Decision,
     Decoder,
     DecoderChannel,
     DecoderError,
@@ -20,6 +21,7 @@ from ._eirl import (
     McapError,
     MceResult,
     ModelFileError,
+    OnlineDecoder,
     PlanningError,
     QLearningResult,
     SolverError,
@@ -55,6 +57,7 @@ from ._eirl import (
 
 __all__ = [
     "ApprenticeshipResult",
+    "Decision",
     "Decoder",
     "DecoderChannel",
     "DecoderError",
@@ -70,6 +73,7 @@ __all__ = [
     "McapError",
     "MceResult",
     "ModelFileError",
+    "OnlineDecoder",
     "PlanningError",
     "QLearningResult",
     "SolverError",

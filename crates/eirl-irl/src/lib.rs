@@ -74,7 +74,11 @@ pub use expectations::{
 pub use experts::{ExpertRule, ExpertSet, expert_set};
 pub use features::Features;
 pub use max_margin::{MarginSolution, max_margin};
-pub use mcap_io::{EPISODE_TOPIC, STEP_TOPIC, from_mcap_bytes, read_mcap, to_mcap_bytes, write_mcap};
+pub use mcap_io::{
+    DECISION_TOPIC, DecisionRecord, EEG_TOPIC, EPISODE_TOPIC, STEP_TOPIC, STREAM_METADATA, StreamSession,
+    from_mcap_bytes, read_mcap, read_session_mcap, session_from_mcap_bytes, session_to_mcap_bytes,
+    to_mcap_bytes, write_mcap, write_session_mcap,
+};
 pub use mce::{MCE_MAX_WEIGHT, MceIterate, MceParams, MceReport, MceStatus, mce_irl};
 pub use mixture::{Mixture, nearest_mixture};
 pub use operators::{OperatorModel, OperatorReward, ProtocolParams, simulate_operators};

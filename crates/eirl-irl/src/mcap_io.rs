@@ -205,8 +205,11 @@ fn parse(bytes: &[u8], path: &str) -> Result<Demonstrations> {
 /// # Errors
 /// [`Error::Io`] naming the path.
 pub fn write_mcap(demos: &Demonstrations, path: impl AsRef<Path>) -> Result<()> {
-    let path = path.as_ref();
-    let bytes = to_mcap_bytes(demos)?;
+    write_atomic(&to_mcap_bytes(demos)?, path.as_ref())
+}
+
+/// Writes `bytes` to `path` atomically: a temporary sibling, synced, then renamed into place.
+fn write_atomic(bytes: &[u8], path: &Path) -> Result<()> {
     let io = |p: &Path, x: std::io::Error| Error::Io { path: p.display().to_string(), why: x.to_string() };
     let name = path.file_name().ok_or_else(|| Error::Io {
         path: path.display().to_string(),
@@ -221,7 +224,7 @@ pub fn write_mcap(demos: &Demonstrations, path: impl AsRef<Path>) -> Result<()> 
     let tmp = path.with_file_name(tmp_name);
     let result = (|| {
         let mut f = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp)?;
-        f.write_all(&bytes)?;
+        f.write_all(bytes)?;
         f.sync_all()?;
         std::fs::rename(&tmp, path)
     })();
@@ -239,6 +242,11 @@ pub fn write_mcap(demos: &Demonstrations, path: impl AsRef<Path>) -> Result<()> 
 /// [`Error::Io`] when the file cannot be read, [`Error::Mcap`] when it is not a valid set.
 pub fn read_mcap(path: impl AsRef<Path>) -> Result<Demonstrations> {
     let path = path.as_ref();
+    from_mcap_bytes(&read_bytes(path)?, &path.display().to_string())
+}
+
+/// The bytes of an MCAP file, refused above [`limits::MAX_BUFFER_BYTES`].
+fn read_bytes(path: &Path) -> Result<Vec<u8>> {
     let io = |x: std::io::Error| Error::Io { path: path.display().to_string(), why: x.to_string() };
     let mut f = std::fs::File::open(path).map_err(io)?;
     let len = f.metadata().map_err(io)?.len();
@@ -253,5 +261,263 @@ pub fn read_mcap(path: impl AsRef<Path>) -> Result<Demonstrations> {
     }
     let mut bytes = limits::try_vec("an MCAP file", len as usize)?;
     std::io::Read::read_to_end(&mut f, &mut bytes).map_err(io)?;
-    from_mcap_bytes(&bytes, &path.display().to_string())
+    Ok(bytes)
+}
+
+// ---- streamed sessions (issue 12) --------------------------------------------------------------
+
+/// Topic of the raw EEG samples of a streamed session (one message per sample).
+pub const EEG_TOPIC: &str = "/eirl/eeg";
+/// Topic of the online decoder's decisions of a streamed session.
+pub const DECISION_TOPIC: &str = "/eirl/decision";
+/// Name of the metadata record of a streamed session (sampling rate, source, decoder settings).
+pub const STREAM_METADATA: &str = "eirl.stream";
+
+const EEG_SCHEMA: &str = r#"{"title":"eirl.EegSample","type":"object","properties":{"index":{"type":"integer","minimum":0},"value":{"type":"number"}},"required":["index","value"]}"#;
+const DECISION_SCHEMA: &str = r#"{"title":"eirl.Decision","type":"object","properties":{"index":{"type":"integer","minimum":0},"end":{"type":"integer","minimum":0},"window_class":{"type":"integer","minimum":0},"logits":{"type":"array","items":{"type":"number"}},"command":{"type":["integer","null"],"minimum":0},"decode_us":{"type":"number","minimum":0},"latency_us":{"type":"number"}},"required":["index","end","window_class","logits","command","decode_us"]}"#;
+
+/// One decision of the online decoder as saved on [`DECISION_TOPIC`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DecisionRecord {
+    /// The decision's number (0, 1, …).
+    pub index: u64,
+    /// The stream index one past the window's last sample.
+    pub end: u64,
+    /// The window's decoded class.
+    pub window_class: usize,
+    /// The window's logits.
+    pub logits: Vec<f32>,
+    /// The command it completes, if any.
+    pub command: Option<usize>,
+    /// Decode-and-decide time, µs.
+    pub decode_us: f64,
+    /// Time from the window's last sample to the decision, µs, when the source timestamps samples.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latency_us: Option<f64>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct EegMsg {
+    index: u64,
+    value: f32,
+}
+
+/// A session driven by a sample stream: the raw EEG (one channel, from stream index 0), the
+/// decisions, and the trials whose steps they drove. Each step's `window` is the index of the
+/// decision whose command it executed.
+///
+/// In the file, log times are stream time in nanoseconds from sample 0 (`index / rate`): a
+/// sample at its own time, a decision and its step at the time of the decision's `end`, an
+/// episode at its first step — so Foxglove shows the trace beside the moves.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StreamSession {
+    /// The finished trials (the demonstration set `read_mcap` reads back from the same file).
+    pub demos: Demonstrations,
+    /// The sampling rate, Hz.
+    pub rate: f64,
+    /// The raw samples.
+    pub eeg: Vec<f32>,
+    /// The decisions, in order.
+    pub decisions: Vec<DecisionRecord>,
+    /// Free-form metadata (source, decoder, hop, votes…), saved in the [`STREAM_METADATA`] record.
+    pub meta: BTreeMap<String, String>,
+}
+
+impl StreamSession {
+    /// Checks what the file must hold: a positive finite rate, finite samples and logits,
+    /// decisions numbered in order with `end` within the samples, and every step's `window`
+    /// naming a decision that carries a command.
+    ///
+    /// # Errors
+    /// [`Error::Mcap`] (naming `path`) describing the first problem.
+    pub fn check(&self, path: &str) -> Result<()> {
+        let bad = |why: String| Err(mcap_err(path, why));
+        if !(self.rate.is_finite() && self.rate > 0.0) {
+            return bad(format!("sampling rate {} must be a positive number of Hz", self.rate));
+        }
+        if let Some(i) = self.eeg.iter().position(|v| !v.is_finite()) {
+            return bad(format!("eeg sample {i} is not finite ({})", self.eeg[i]));
+        }
+        for (i, d) in self.decisions.iter().enumerate() {
+            if d.index != i as u64 {
+                return bad(format!("decision {i} is numbered {}", d.index));
+            }
+            if d.end > self.eeg.len() as u64 || (i > 0 && d.end <= self.decisions[i - 1].end) {
+                return bad(format!("decision {i} ends at sample {}, out of order or past the eeg", d.end));
+            }
+            let finite = |v: f64| v.is_finite();
+            if !d.logits.iter().all(|v| v.is_finite())
+                || !finite(d.decode_us)
+                || !d.latency_us.is_none_or(finite)
+            {
+                return bad(format!("decision {i} has a non-finite logit or time"));
+            }
+        }
+        for (e, traj) in self.demos.trajectories.iter().enumerate() {
+            if traj.steps.is_empty() {
+                return bad(format!("episode {e} has no step"));
+            }
+            for (t, step) in traj.steps.iter().enumerate() {
+                let d = step.window.and_then(|w| self.decisions.get(usize::try_from(w).ok()?));
+                if d.is_none_or(|d| d.command.is_none()) {
+                    return bad(format!("episode {e} step {t}: its window names no decision with a command"));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn time(&self, sample: u64) -> u64 {
+        (sample as f64 / self.rate * 1e9).round() as u64
+    }
+}
+
+/// The MCAP bytes of a streamed session: the episode and step channels of [`to_mcap_bytes`] (so
+/// [`read_mcap`] reads its trials), plus [`EEG_TOPIC`], [`DECISION_TOPIC`] and the
+/// [`STREAM_METADATA`] record, all messages in log-time order.
+///
+/// # Errors
+/// [`Error::Mcap`] when [`StreamSession::check`] fails.
+pub fn session_to_mcap_bytes(session: &StreamSession) -> Result<Vec<u8>> {
+    session.check("<bytes>")?;
+    let e = |why: mcap::McapError| mcap_err("<bytes>", why);
+    let mut writer = WriteOptions::new()
+        .compression(Some(Compression::Zstd))
+        .profile("")
+        .library(concat!("eirl-irl ", env!("CARGO_PKG_VERSION")))
+        .create(Cursor::new(Vec::new()))
+        .map_err(e)?;
+    let none = BTreeMap::new();
+    let mut channels = [0u16; 4];
+    for (slot, (name, schema, topic)) in [
+        ("eirl.Episode", EPISODE_SCHEMA, EPISODE_TOPIC),
+        ("eirl.Step", STEP_SCHEMA, STEP_TOPIC),
+        ("eirl.Decision", DECISION_SCHEMA, DECISION_TOPIC),
+        ("eirl.EegSample", EEG_SCHEMA, EEG_TOPIC),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let id = writer.add_schema(name, "jsonschema", schema.as_bytes()).map_err(e)?;
+        channels[slot] = writer.add_channel(id, topic, "json", &none).map_err(e)?;
+    }
+    let mut meta = session.meta.clone();
+    meta.insert("rate".into(), format!("{}", session.rate));
+    writer
+        .write_metadata(&mcap::records::Metadata { name: STREAM_METADATA.into(), metadata: meta })
+        .map_err(e)?;
+    // (log time, kind, item): kind 0 episode, 1 step, 2 decision, 3 sample, so that at one time
+    // an episode precedes its step; items index the session's lists.
+    let mut order: Vec<(u64, u8, usize, usize)> = Vec::new();
+    for (ep, traj) in session.demos.trajectories.iter().enumerate() {
+        for (t, step) in traj.steps.iter().enumerate() {
+            let w = step.window.unwrap_or(0) as usize; // checked above
+            let time = session.time(session.decisions[w].end);
+            if t == 0 {
+                order.push((time, 0, ep, 0));
+            }
+            order.push((time, 1, ep, t));
+        }
+    }
+    order.extend(session.decisions.iter().enumerate().map(|(i, d)| (session.time(d.end), 2, i, 0)));
+    order.extend((0..session.eeg.len()).map(|i| (session.time(i as u64), 3, i, 0)));
+    order.sort_unstable();
+    let mut seq = [0u32; 4];
+    for (time, kind, a, b) in order {
+        let k = usize::from(kind);
+        let data = match kind {
+            0 => {
+                let traj = &session.demos.trajectories[a];
+                serde_json::to_vec(&EpisodeMsg {
+                    episode: a,
+                    meta: traj.meta.clone(),
+                    n_steps: traj.steps.len(),
+                })
+            }
+            1 => serde_json::to_vec(&StepMsg {
+                episode: a,
+                t: b,
+                step: session.demos.trajectories[a].steps[b],
+            }),
+            2 => serde_json::to_vec(&session.decisions[a]),
+            _ => serde_json::to_vec(&EegMsg { index: a as u64, value: session.eeg[a] }),
+        }
+        .map_err(|x| mcap_err("<bytes>", x))?;
+        let header =
+            MessageHeader { channel_id: channels[k], sequence: seq[k], log_time: time, publish_time: time };
+        seq[k] = seq[k].wrapping_add(1);
+        writer.write_to_known_channel(&header, &data).map_err(e)?;
+    }
+    writer.finish().map_err(e)?;
+    Ok(writer.into_inner().into_inner())
+}
+
+/// Writes a streamed session to `path` atomically (temporary sibling, then rename): nothing is
+/// written when the session does not pass [`StreamSession::check`].
+///
+/// # Errors
+/// [`Error::Mcap`] for a session that fails the check, [`Error::Io`] naming the path.
+pub fn write_session_mcap(session: &StreamSession, path: impl AsRef<Path>) -> Result<()> {
+    let path = path.as_ref();
+    session.check(&path.display().to_string())?;
+    write_atomic(&session_to_mcap_bytes(session)?, path)
+}
+
+/// Parses the MCAP bytes of a streamed session; `path` names the source in errors.
+///
+/// # Errors
+/// [`Error::Mcap`] for a file that is not a valid session (the errors of [`from_mcap_bytes`],
+/// samples out of order, a missing or bad rate, decisions that fail [`StreamSession::check`]).
+pub fn session_from_mcap_bytes(bytes: &[u8], path: &str) -> Result<StreamSession> {
+    let demos = from_mcap_bytes(bytes, path)?;
+    let parsed = std::panic::catch_unwind(|| records(bytes, path))
+        .unwrap_or_else(|_| Err(mcap_err(path, "the mcap reader failed on malformed input")))?;
+    use mcap::records::Record;
+    let mut topics: BTreeMap<u16, String> = BTreeMap::new();
+    let mut session = StreamSession { demos, ..StreamSession::default() };
+    let mut rate = None;
+    for record in parsed {
+        match record {
+            Record::Channel(c) => {
+                topics.insert(c.id, c.topic);
+            }
+            Record::Metadata(m) if m.name == STREAM_METADATA => {
+                rate = m.metadata.get("rate").and_then(|r| r.parse::<f64>().ok());
+                session.meta = m.metadata;
+                session.meta.remove("rate");
+            }
+            Record::Message { header, data } => match topics.get(&header.channel_id).map(String::as_str) {
+                Some(EEG_TOPIC) => {
+                    let m: EegMsg = serde_json::from_slice(&data)
+                        .map_err(|x| mcap_err(path, format!("eeg message: {x}")))?;
+                    if m.index != session.eeg.len() as u64 {
+                        return Err(mcap_err(
+                            path,
+                            format!("eeg sample {} where {} was expected", m.index, session.eeg.len()),
+                        ));
+                    }
+                    session.eeg.push(m.value);
+                }
+                Some(DECISION_TOPIC) => session.decisions.push(
+                    serde_json::from_slice(&data)
+                        .map_err(|x| mcap_err(path, format!("decision message: {x}")))?,
+                ),
+                _ => {}
+            },
+            _ => {}
+        }
+    }
+    session.rate =
+        rate.ok_or_else(|| mcap_err(path, format!("no {STREAM_METADATA} metadata with a rate")))?;
+    session.check(path)?;
+    Ok(session)
+}
+
+/// Reads a streamed session written by [`write_session_mcap`].
+///
+/// # Errors
+/// [`Error::Io`] when the file cannot be read, else those of [`session_from_mcap_bytes`].
+pub fn read_session_mcap(path: impl AsRef<Path>) -> Result<StreamSession> {
+    let path = path.as_ref();
+    session_from_mcap_bytes(&read_bytes(path)?, &path.display().to_string())
 }

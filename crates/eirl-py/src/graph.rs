@@ -1,4 +1,5 @@
-//! Bindings of `eirl-graph`: `Decoder`, `wnfg` and `graph_conv`.
+//! Bindings of `eirl-graph`: `Decoder`, `OnlineDecoder` (and its `Decision`), `wnfg` and
+//! `graph_conv`.
 //!
 //! Windows cross as numpy arrays converted to contiguous float32 (any real dtype is accepted);
 //! classes come back as int64. Errors: a bad window or batch is a `WindowError`, a bad model file
@@ -7,7 +8,7 @@
 use std::sync::{Arc, Mutex};
 
 use crate::errors::err;
-use eirl_graph::{Decoder, Domain, Error, Workspace};
+use eirl_graph::{Decoder, Domain, Error, OnlineDecoder, Workspace};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -17,8 +18,13 @@ use pyo3::types::{PyBytes, PyTuple};
 fn graph_err(e: Error) -> PyErr {
     Python::attach(|py| {
         let class = match e {
-            Error::WindowLength { .. } | Error::BatchLength { .. } | Error::NonFinite { .. } => "WindowError",
-            Error::Field { .. } | Error::ThetaLength { .. } | Error::Domain(_) => "InvalidInputError",
+            Error::WindowLength { .. }
+            | Error::BatchLength { .. }
+            | Error::NonFinite { .. }
+            | Error::NonFiniteSample { .. } => "WindowError",
+            Error::Field { .. } | Error::ThetaLength { .. } | Error::Domain(_) | Error::Setting { .. } => {
+                "InvalidInputError"
+            }
             Error::TooLarge { .. } => "TooLargeError",
             _ => "ModelFileError",
         };
@@ -251,6 +257,195 @@ impl PyDecoder {
     }
 }
 
+/// One decision of an `OnlineDecoder` (`eirl.Decision`).
+#[pyclass(name = "Decision", module = "eirl", frozen)]
+pub(crate) struct PyDecision {
+    inner: eirl_graph::Decision,
+}
+
+#[pymethods]
+impl PyDecision {
+    /// The stream index one past the window's last sample (`window`, then `+ hop`, ...).
+    #[getter]
+    fn end(&self) -> u64 {
+        self.inner.end
+    }
+
+    /// The decision's number (0, 1, ...).
+    #[getter]
+    fn index(&self) -> u64 {
+        self.inner.index
+    }
+
+    /// The decoded class of the window.
+    #[getter]
+    fn window_class(&self) -> usize {
+        self.inner.window_class
+    }
+
+    /// The window's logits (float32, shape (C,)).
+    #[getter]
+    fn logits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        self.inner.logits.clone().into_pyarray(py)
+    }
+
+    /// The plurality class of the run of `votes` windows this decision completes, else None.
+    #[getter]
+    fn command(&self) -> Option<usize> {
+        self.inner.command
+    }
+
+    /// Seconds spent decoding and deciding (window copy, forward pass, vote), measured in Rust.
+    #[getter]
+    fn decode_time(&self) -> f64 {
+        self.inner.decode.as_secs_f64()
+    }
+
+    fn __repr__(&self) -> String {
+        let d = &self.inner;
+        format!(
+            "Decision(end={}, index={}, window_class={}, command={}, decode_time={:.3e})",
+            d.end,
+            d.index,
+            d.window_class,
+            d.command.map_or_else(|| "None".to_string(), |c| c.to_string()),
+            d.decode.as_secs_f64()
+        )
+    }
+}
+
+/// The online decoder (`eirl.OnlineDecoder`): samples pushed in chunks, a decision every `hop`.
+#[pyclass(name = "OnlineDecoder", module = "eirl")]
+pub(crate) struct PyOnlineDecoder {
+    online: OnlineDecoder,
+    /// Reused between pushes (the samples of a chunk as float32).
+    buf: Vec<f32>,
+}
+
+/// The samples of a chunk (a 1-D real array or an (n, 1) column) as float32 into `buf`; any other
+/// shape, or a dtype that is not int or float (bool, complex, object, str), is a `WindowError`.
+fn chunk_samples(obj: &Bound<'_, PyAny>, buf: &mut Vec<f32>) -> PyResult<()> {
+    let py = obj.py();
+    if let Ok(a) = obj.cast::<PyArray1<f32>>()
+        && let Ok(ro) = a.try_readonly()
+        && let Ok(slice) = ro.as_slice()
+    {
+        buf.clear();
+        buf.extend_from_slice(slice);
+        return Ok(());
+    }
+    let np = py.import("numpy")?;
+    let arr = np
+        .call_method1("asarray", (obj,))
+        .map_err(|e| err(py, "WindowError", format!("samples are not a numeric array: {e}")))?;
+    let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;
+    if !matches!(kind.as_str(), "i" | "u" | "f") {
+        let dtype = arr.getattr("dtype")?.str()?.to_string();
+        return Err(err(
+            py,
+            "WindowError",
+            format!("samples have dtype {dtype}: push real numbers (int or float)"),
+        ));
+    }
+    let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
+    let arr = match shape.as_slice() {
+        [_] => arr,
+        [n, 1] => arr.call_method1("reshape", (*n,))?,
+        _ => {
+            return Err(err(
+                py,
+                "WindowError",
+                format!(
+                    "samples have shape ({}): push one channel, as a 1-D array (or an (n, 1) column)",
+                    shape.iter().map(ToString::to_string).collect::<Vec<_>>().join(", ")
+                ),
+            ));
+        }
+    };
+    let arr = np.call_method1("ascontiguousarray", (arr, "float32"))?.cast_into::<PyArray1<f32>>()?;
+    buf.clear();
+    buf.extend_from_slice(arr.readonly().as_slice()?);
+    Ok(())
+}
+
+#[pymethods]
+impl PyOnlineDecoder {
+    /// An online decoder of `decoder`: a decision every `hop` samples once `decoder.window` have
+    /// arrived, a command every `votes` decisions (their plurality class).
+    #[new]
+    #[pyo3(signature = (decoder, hop = 64, votes = 1))]
+    fn new(decoder: &Bound<'_, PyDecoder>, hop: usize, votes: usize) -> PyResult<Self> {
+        let online = OnlineDecoder::new(decoder.get().shared(), hop, votes).map_err(graph_err)?;
+        Ok(Self { online, buf: Vec::new() })
+    }
+
+    /// Feeds samples (1-D, any length, any real dtype) and returns the decisions they complete.
+    /// A chunk with a NaN or infinite sample is refused whole (`WindowError`), changing nothing.
+    fn push(&mut self, samples: &Bound<'_, PyAny>) -> PyResult<Vec<PyDecision>> {
+        let mut buf = std::mem::take(&mut self.buf);
+        let result = chunk_samples(samples, &mut buf).and_then(|()| {
+            let mut out = Vec::new();
+            self.online
+                .push_with(&buf, |d| out.push(PyDecision { inner: d.to_owned() }))
+                .map_err(graph_err)?;
+            Ok(out)
+        });
+        self.buf = buf;
+        result
+    }
+
+    /// Forgets every sample and vote (the next decision ends at `window` again).
+    fn reset(&mut self) {
+        self.online.reset();
+    }
+
+    /// Samples between decisions.
+    #[getter]
+    fn hop(&self) -> usize {
+        self.online.hop()
+    }
+
+    /// Windows per command.
+    #[getter]
+    fn votes(&self) -> usize {
+        self.online.votes()
+    }
+
+    /// The decoder's window length N.
+    #[getter]
+    fn window(&self) -> usize {
+        self.online.window()
+    }
+
+    /// Samples pushed so far.
+    #[getter]
+    fn samples_seen(&self) -> u64 {
+        self.online.samples_seen()
+    }
+
+    /// Decisions made so far.
+    #[getter]
+    fn decisions(&self) -> u64 {
+        self.online.decisions()
+    }
+
+    /// The `end` of the next decision.
+    #[getter]
+    fn next_end(&self) -> u64 {
+        self.online.next_end()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "OnlineDecoder(hop={}, votes={}, window={}, samples_seen={})",
+            self.online.hop(),
+            self.online.votes(),
+            self.online.window(),
+            self.online.samples_seen()
+        )
+    }
+}
+
 /// CSR pieces as numpy arrays: (indptr, indices, data).
 type CsrArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i32>>, Bound<'py, PyArray1<f32>>);
 
@@ -295,6 +490,8 @@ fn graph_conv<'py>(
 /// Registers this crate's classes, functions and exceptions on the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyDecoder>()?;
+    m.add_class::<PyOnlineDecoder>()?;
+    m.add_class::<PyDecision>()?;
     m.add_function(wrap_pyfunction!(wnfg, m)?)?;
     m.add_function(wrap_pyfunction!(graph_conv, m)?)?;
     Ok(())
