@@ -18,9 +18,11 @@ Registrar = Callable[["argparse._SubParsersAction[argparse.ArgumentParser]"], No
 
 
 def _registrars() -> list[Registrar]:
-    from . import benchmark, demo, record, stages
+    from . import benchmark, demo, record, stages, stream
 
-    found: list[Registrar] = [demo.add_parser, record.add_parser, stages.add_parser, benchmark.add_parser]
+    found: list[Registrar] = [
+        demo.add_parser, record.add_parser, stream.add_parser, stages.add_parser, benchmark.add_parser
+    ]  # fmt: skip
     # The decoder trainer needs the `train` extra (torch), imported only when it runs.
     if importlib.util.find_spec("torch") is not None:
         from .train import cli as train_cli

@@ -205,6 +205,9 @@ class Session:
     state: int = 0
     message: str = ""
     last_push: str = "none yet"
+    #: The first words of the screen's title and its help line (``eirl stream`` sets its own).
+    title: str = "eirl record"
+    help_line: str = "arrows / hjkl / wasd move, r restarts the trial, q quits"
 
     def __post_init__(self) -> None:
         self.restart()
@@ -236,23 +239,34 @@ class Session:
             return True
         intended = KEYS[key]
         executed, window, decoded = self.channel.send(intended)
+        return self.move(executed, intended=intended, window=window, decoded=decoded)
+
+    def move(
+        self, executed: int, intended: int | None = None, window: int | None = None, decoded: int | None = None
+    ) -> bool:
+        """Executes one action (the key's, or a streamed command's: ``window`` then names the
+        decision); returns False when the session should end."""
         s = self.state
         s_next, _, terminated, truncated, _ = self.world.step(executed)
         push = push_direction(self.world.map, intended_state(self.world.map, s, executed), s_next)
         step: dict[str, Any] = {"s": s, "a": executed, "s_next": s_next, "wind_pushed": push is not None}
         if window is not None:
-            step.update(intended=intended, window=window, decoded=decoded)
+            if intended is not None:
+                step["intended"] = intended
+            step.update(window=window, decoded=decoded)
             if self.channel.votes > 1:
                 step["votes"] = self.channel.votes
         self.steps.append(step)
         self.path.append(s_next)
         self.state = s_next
         self.last_push = "none" if push is None else f"{ARROW_GLYPH[push]} (step {len(self.steps)})"
-        if window is not None:
+        if window is not None and intended is not None:
             self.message = (
                 f"intended {ARROW_GLYPH[intended]} -> window {window} -> decoded class {decoded} "
                 f"-> executed {ARROW_GLYPH[executed]}"
             )
+        elif window is not None:
+            self.message = f"decision {window} -> class {decoded} -> executed {ARROW_GLYPH[executed]}"
         else:
             self.message = ""
         if terminated or truncated:
@@ -272,14 +286,14 @@ class Session:
         """The screen: map with agent and path, step count, last wind push, help."""
         total = "" if self.trials is None else f"/{self.trials}"
         lines = [
-            f"eirl record - operator {self.operator}, trial {self.trial + 1}{total}, "
+            f"{self.title} - operator {self.operator}, trial {self.trial + 1}{total}, "
             f"wind {self.world.wind:g}, {len(self.finished)} trial(s) saved",
             "",
             self.world.map.render(path=self.path, agent=self.state, color=color).rstrip("\n"),
             "",
             f"step {len(self.steps)}   last wind push: {self.last_push}",
             self.message,
-            "arrows / hjkl / wasd move, r restarts the trial, q quits",
+            self.help_line,
         ]
         return "\n".join(lines) + "\n"
 

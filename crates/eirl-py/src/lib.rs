@@ -14,6 +14,7 @@ mod irl;
 mod mce;
 mod pipeline;
 mod rl;
+mod stream;
 mod transfer;
 
 /// The `eirl._eirl` extension module.
@@ -28,5 +29,6 @@ fn _eirl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     graph::register(m)?;
     pipeline::register(m)?;
     transfer::register(m)?;
+    stream::register(m)?;
     Ok(())
 }
