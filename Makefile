@@ -43,8 +43,8 @@ build: venv ## build the release wheel and install it with its dependencies (no 
 	$(PIP) install --force-reinstall --no-deps dist/eirl-*.whl
 	$(PIP) install "$$(ls dist/eirl-*.whl)"
 
-wheel: build ## the release wheel with the train, gym, test and stream extras in .venv
-	$(PIP) install "$$(ls dist/eirl-*.whl)[train,gym,test,stream]"
+wheel: build ## the release wheel with the train, gym, test, stream and live extras in .venv
+	$(PIP) install "$$(ls dist/eirl-*.whl)[train,gym,test,stream,live]"
 
 ray: wheel ## add the ray extra (for train-decoder --executor ray and its tests) to .venv
 	$(PIP) install "$$(ls dist/eirl-*.whl)[ray]"

@@ -17,6 +17,9 @@ on ``/eirl/episode`` and ``/eirl/step`` (each step's ``window`` is the decision 
 source each decision also records the latency from its window's last sample (LSL timestamp) to
 the decision; the command prints its distribution.
 
+With ``--live`` the session is also served to Foxglove over WebSocket as it runs (the ``live``
+extra, foxglove-sdk; see :mod:`eirl.live`).
+
 Bad input is a one-line error, never a hang: a stream whose sampling rate is not ``--rate`` or
 with more than one channel and no ``--channel``, a NaN or infinite sample, a stream that sends
 nothing for ``--timeout`` seconds, an LSL name that resolves to no stream within ``--timeout``.
@@ -210,10 +213,11 @@ def run_session(
     out: TextIO | None = None,
     screen: bool = False,
     max_samples: int | None = None,
+    live: Any = None,
 ) -> StreamResult:
     """Feeds the source's chunks to ``online`` and every command, mapped by ``class_to_action``
     (the decoder's), to ``session`` until the source ends, the session is done or ``max_samples``
-    were read; draws the view on ``out``."""
+    were read; draws the view on ``out`` and publishes to ``live`` (a :class:`eirl.live.LiveView`)."""
     eeg: list[np.ndarray] = []
     decisions: list[dict[str, Any]] = []
     seen = 0
@@ -225,6 +229,8 @@ def run_session(
             out.flush()
 
     draw()
+    if live is not None:
+        live.grid(session, 0)
     going = True
     for chunk in source.chunks():
         x = chunk.samples
@@ -238,6 +244,8 @@ def run_session(
         now = clock() if clock is not None else None
         eeg.append(x)
         seen += x.size
+        if live is not None:
+            live.eeg(x, start)
         for d in made:
             rec: dict[str, Any] = {
                 "index": d.index, "end": d.end, "window_class": d.window_class,
@@ -246,10 +254,14 @@ def run_session(
             if now is not None and chunk.stamps is not None:
                 rec["latency_us"] = (now - float(chunk.stamps[d.end - 1 - start])) * 1e6
             decisions.append(rec)
+            if live is not None:
+                live.decision(rec)
             action = None if d.command is None else class_to_action[d.command]
             if going and action is not None:
                 going = session.move(action, window=d.index, decoded=d.command)
                 draw()
+                if live is not None:
+                    live.grid(session, d.end)
         if not going or (max_samples is not None and seen >= max_samples):
             break
     samples = np.concatenate(eeg) if eeg else np.zeros(0, np.float32)
@@ -300,6 +312,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--operator", default="stream", help="operator name stored with each trial (default stream)")
     p.add_argument("--out", type=Path, default=Path("session.mcap"), help="MCAP file to write (default session.mcap)")
     p.add_argument("--quiet", action="store_true", help="draw no view (only the closing summary)")
+    p.add_argument("--live", action="store_true",
+                   help="also serve the session to Foxglove over WebSocket (the live extra, foxglove-sdk)")
+    p.add_argument("--live-host", default="127.0.0.1", help="--live: address to listen on (default 127.0.0.1)")
+    p.add_argument("--live-port", type=int, default=8765, help="--live: port (default 8765; 0 picks a free one)")
     p.set_defaults(func=run)
 
 
@@ -329,12 +345,27 @@ def run(args: argparse.Namespace, stdout: TextIO | None = None) -> int:
         world, record.Channel(votes=args.votes), args.operator, args.seed, args.trials,
         title="eirl stream", help_line=f"source {args.source}, Ctrl-C stops (nothing is saved then)",
     )  # fmt: skip
-    source = open_source(args.source, args.rate, args.realtime, args.timeout, args.channel)
+    live = None
+    if args.live:
+        from .live import LiveError, LiveView
+
+        try:
+            live = LiveView(args.rate, args.live_host, args.live_port)
+        except LiveError as e:
+            raise StreamError(str(e)) from None
+        print(f"eirl stream: live view at {live.url} (Foxglove: Open connection, Foxglove WebSocket)",
+              file=sys.stderr, flush=True)  # fmt: skip
     try:
-        view = None if args.quiet else stdout
-        result = run_session(source, online, decoder.class_to_action, session, view, stdout.isatty(), args.max_samples)
+        source = open_source(args.source, args.rate, args.realtime, args.timeout, args.channel)
+        try:
+            view = None if args.quiet else stdout
+            result = run_session(source, online, decoder.class_to_action, session, view, stdout.isatty(),
+                                 args.max_samples, live)  # fmt: skip
+        finally:
+            source.close()
     finally:
-        source.close()
+        if live is not None:
+            live.close()
     meta = {"source": args.source, "decoder": str(model), "hop": str(args.hop), "votes": str(args.votes)}
     save(result, world, out, args.rate, meta)
     dropped = " (the trial in progress was not kept)" if session.steps else ""
