@@ -61,7 +61,8 @@ fn percentile(sorted: &[Duration], p: f64) -> Duration {
 fn latency_report(d: &Arc<Decoder>, x: &[f32], what: &str) {
     let mut decode = Vec::new();
     let mut push = Vec::new();
-    let rounds = if std::env::args().any(|a| a == "--bench") { 5 } else { 1 };
+    let bench = std::env::args().any(|a| a == "--bench");
+    let rounds = if bench { 5 } else { 1 };
     for _ in 0..rounds {
         let mut online = OnlineDecoder::new(Arc::clone(d), HOP, 1).expect("valid settings");
         online.push(&x[..d.window() - HOP]).expect("finite samples");
@@ -74,6 +75,10 @@ fn latency_report(d: &Arc<Decoder>, x: &[f32], what: &str) {
     decode.sort();
     push.sort();
     let us = |v: Duration| v.as_secs_f64() * 1e6;
+    if !bench {
+        println!("online decoder: test mode (unoptimised, one round): run `cargo bench` for timings");
+        return;
+    }
     println!(
         "online decoder ({what}, window {}, hop {HOP}, one core, {} decisions): decode-and-decide p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; push of one hop p50 {:.1} µs, p99 {:.1} µs (targets p50 < 25 µs, p99 < 100 µs)",
         d.window(),

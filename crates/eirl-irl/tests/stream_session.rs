@@ -112,3 +112,20 @@ fn bad_sessions_are_refused_and_write_nothing() {
     }
     std::fs::remove_dir_all(&dir).expect("cleanup");
 }
+
+#[test]
+fn corrupt_bytes_are_errors_never_panics() {
+    let (_, s) = session();
+    let bytes = session_to_mcap_bytes(&s).expect("bytes");
+    let mut state = 99u64;
+    for _ in 0..300 {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        let mut b = bytes.clone();
+        let at = (state >> 33) as usize % b.len();
+        b[at] ^= 1 << ((state >> 20) % 8);
+        // Either a valid session (a flipped bit the format tolerates) or an error.
+        if let Ok(back) = session_from_mcap_bytes(&b, "flipped.mcap") {
+            back.check("flipped.mcap").expect("what parses passes the check");
+        }
+    }
+}
