@@ -9,7 +9,8 @@ mapped to a grid action by the decoder's class map (``Decoder.action``; a class 
 action moves nothing). The terminal shows the view of ``eirl record``.
 
 The session ends when the source does (replay), after ``--trials`` finished trials, after
-``--max-samples`` samples, or on Ctrl-C (exit 130, nothing written). It is then saved, written
+``--max-samples`` samples, or on Ctrl-C (exit 130, nothing written; so end an LSL session you
+want to keep with ``--trials`` or ``--max-samples``). It is then saved, written
 whole by the Rust MCAP writer (temporary file + rename): the raw EEG on ``/eirl/eeg`` (one message
 per sample, log time = stream time), the decisions on ``/eirl/decision``, and the finished trials
 on ``/eirl/episode`` and ``/eirl/step`` (each step's ``window`` is the decision that drove it), so
@@ -282,7 +283,10 @@ def latency_summary(decisions: list[dict[str, Any]]) -> str | None:
     if lat.size == 0:
         return None
     p50, p99 = np.percentile(lat, [50, 99])
-    return f"sample-to-decision latency over {lat.size} decisions: p50 {p50:.0f} µs, p99 {p99:.0f} µs, max {lat.max():.0f} µs"
+    return (
+        f"sample-to-decision latency over {lat.size} decisions: "
+        f"p50 {p50:.0f} µs, p99 {p99:.0f} µs, max {lat.max():.0f} µs"
+    )
 
 
 # ---- the command -----------------------------------------------------------------------------
@@ -300,9 +304,12 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--decoder", type=Path, help="decoder model (default: $EIRL_DECODER or the shipped one)")
     p.add_argument("--hop", type=int, default=64, help="samples between decisions (default 64)")
     p.add_argument("--votes", type=int, default=1, help="decisions per command, plurality class (default 1)")
-    p.add_argument("--rate", type=float, default=BONN_RATE, help=f"sampling rate the decoder reads, Hz (default {BONN_RATE}, Bonn)")
-    p.add_argument("--realtime", action="store_true", help="replay: pace the samples at --rate (default: as fast as possible)")
-    p.add_argument("--timeout", type=float, default=5.0, help="lsl: seconds to resolve the stream and to wait for data (default 5)")
+    p.add_argument("--rate", type=float, default=BONN_RATE,
+                   help=f"sampling rate the decoder reads, Hz (default {BONN_RATE}, Bonn)")
+    p.add_argument("--realtime", action="store_true",
+                   help="replay: pace the samples at --rate (default: as fast as possible)")
+    p.add_argument("--timeout", type=float, default=5.0,
+                   help="lsl: seconds to resolve the stream and to wait for data (default 5)")
     p.add_argument("--channel", type=int, help="lsl: the channel to decode of a multi-channel stream")
     p.add_argument("--max-samples", type=int, help="stop after this many samples")
     p.add_argument("--map", default="8x8", help="8x8, 4x4, a file of S F H G rows, or random:SIZE:P:SEED")
