@@ -7,6 +7,7 @@ from typing import Any as _Any
 
 from ._eirl import (
     ApprenticeshipResult,
+    Decision,
     Decoder,
     DecoderChannel,
     DecoderError,
@@ -22,6 +23,7 @@ from ._eirl import (
     McapError,
     MceResult,
     ModelFileError,
+    OnlineDecoder,
     PlanningError,
     QLearningResult,
     SolverError,
@@ -62,6 +64,7 @@ from ._eirl import q_learning as _q_learning
 
 __all__ = [
     "ApprenticeshipResult",
+    "Decision",
     "Decoder",
     "DecoderChannel",
     "DecoderError",
@@ -77,6 +80,7 @@ __all__ = [
     "McapError",
     "MceResult",
     "ModelFileError",
+    "OnlineDecoder",
     "PlanningError",
     "QLearningResult",
     "SolverError",

@@ -18,11 +18,12 @@ Registrar = Callable[["argparse._SubParsersAction[argparse.ArgumentParser]"], No
 
 
 def _registrars() -> list[Registrar]:
-    from . import benchmark, datasets, demo, record, stages
+    from . import benchmark, datasets, demo, record, stages, stream
 
     found: list[Registrar] = [
         demo.add_parser,
         record.add_parser,
+        stream.add_parser,
         stages.add_parser,
         benchmark.add_parser,
         datasets.add_parser,

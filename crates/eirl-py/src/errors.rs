@@ -169,10 +169,13 @@ pub(crate) fn irl_err(e: eirl_irl::Error) -> PyErr {
 pub(crate) fn graph_err(e: eirl_graph::Error) -> PyErr {
     use eirl_graph::Error;
     match e {
-        Error::WindowLength { .. } | Error::BatchLength { .. } | Error::NonFinite { .. } => {
-            WindowError::new_err(e)
+        Error::WindowLength { .. }
+        | Error::BatchLength { .. }
+        | Error::NonFinite { .. }
+        | Error::NonFiniteSample { .. } => WindowError::new_err(e),
+        Error::Field { .. } | Error::ThetaLength { .. } | Error::Domain(_) | Error::Setting { .. } => {
+            invalid(e)
         }
-        Error::Field { .. } | Error::ThetaLength { .. } | Error::Domain(_) => invalid(e),
         Error::TooLarge { .. } => TooLargeError::new_err(e),
         _ => ModelFileError::new_err(e),
     }
