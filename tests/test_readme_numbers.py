@@ -70,25 +70,27 @@ def lam1(d: dict[str, Any]) -> str:
 
 def accuracy(d: dict[str, Any]) -> str:
     a = d["vote_accuracy"]
+    modes = d["runs"]["seed0_votes5"]["expected_accuracy"]["by_vote_mode"]
+    assert modes["consecutive"] == a["5"]["mean"], modes
     return (
-        f"From the shipped decoder's cross-validation confusion matrix ({pct(a['1']['mean'])} % per window, segment "
-        f"protocol) the exact per-command accuracy is {pct(a['1']['mean'])} % with one window, {pct(a['3']['mean'])} % "
-        f"with three and {pct(a['5']['mean'])} % with five"
+        f"the exact per-command accuracy is {pct(a['1']['mean'])} % with one window, {pct(a['3']['mean'])} % with "
+        f"three and {pct(a['5']['mean'])} % with five consecutive windows ({pct(modes['independent'])} % if the five "
+        "were picked independently"
     )
 
 
 def qualification(d: dict[str, Any]) -> str:
-    r = {s: d["runs"][f"seed{s}_votes5"] for s in (0, 1, 2)}
-    n = one([x["demonstrations"]["trajectories"] for x in r.values()], "trajectory count")
-    strict = one([r[s]["qualified"]["strict"] for s in (1, 2)], "strict count for seeds 1 and 2")
-    assert all(r[s]["qualified"]["rule"].startswith("strict") for s in (1, 2))
-    z = r[0]
-    assert z["qualified"]["rule"] == "relaxed: goal, no wind push, shortest observed", z["qualified"]
+    r = [d["runs"][f"seed{s}_votes5"] for s in (0, 1, 2)]
+    n = one([x["demonstrations"]["trajectories"] for x in r], "trajectory count")
+    strict = one([x["qualified"]["strict"] for x in r], "strict count for seeds 0-2")
+    assert all(x["qualified"]["rule"] == "relaxed: goal, no wind push, shortest observed" for x in r)
+    pushed = ", ".join(str(x["demonstrations"]["wind_pushed"]) for x in r)
+    experts = ", ".join(str(x["qualified"]["experts"]) for x in r)
+    calm = ", ".join(str(x["demonstrations"]["reached_goal_unpushed"]) for x in r)
     return (
-        f"with five votes: {strict} of {n} trajectories qualify strictly for seeds 1 and 2; for seed 0 wind pushes "
-        f"{z['demonstrations']['wind_pushed']} of {n} and {WORDS.get(z['qualified']['strict'], z['qualified']['strict'])} "
-        f"does, so the demo falls back to the {z['qualified']['experts']} shortest of the "
-        f"{z['demonstrations']['reached_goal_unpushed']} goal-reaching, push-free ones"
+        f"with five votes, wind pushes {pushed} of the {n} trajectories of seeds 0, 1, 2 and "
+        f"{WORDS.get(strict, strict)} qualifies strictly (goal, no push, shortest length), so the demo falls back to "
+        f"the {experts} shortest of the {calm} goal-reaching, push-free ones and says so in its report"
     )
 
 
@@ -106,8 +108,8 @@ def demo_help(d: dict[str, Any]) -> str:
     a = d["vote_accuracy"]
     one_, five = a["1"]["per_action"], a["5"]["per_action"]
     return (
-        f"executes the intended action {pct(a['1']['mean'])} % of the time (per action "
-        f"{', '.join(pct(x) for x in one_)} %); with 5 windows the exact plurality accuracy is {pct(a['5']['mean'])} % "
+        f"with one window the shipped decoder executes the intended action {pct(a['1']['mean'])} % of the time "
+        f"(per action {', '.join(pct(x) for x in one_)} %), with 5 consecutive windows {pct(a['5']['mean'])} % "
         f"({', '.join(pct(x) for x in five)} %; 3 windows: {pct(a['3']['mean'])} %, 7: {pct(a['7']['mean'])} %)"
     )
 

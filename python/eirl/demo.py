@@ -1,16 +1,18 @@
 """``eirl demo``: the whole EIRL pipeline on the built-in 8x8 map, with embedded defaults.
 
 1. Command channel: the decoder channel — real EEG through the decoder shipped with eirl: each
-   intended action picks a window of the decoder's held-out recordings (the 80 recordings it never
-   trained on, shipped with eirl; ``--bonn DIR`` or ``EIRL_BONN_DIR`` reads the same recordings
-   from a Bonn folder) of the class mapped to the action, and the decoded class's action is
-   executed. ``--channel confusion`` samples the executed action from the decoder's measured
-   cross-validation confusion matrix instead (also the fallback for a decoder without stored
-   held-out recordings), ``--channel perfect`` executes every intended action. The output says
-   which. Each command is decided by a plurality vote over ``--votes`` (default 5) decoded
-   windows of the intended class (ties: the largest summed logit). results.json records the
-   expected and the measured per-command accuracy of each run, per action too.
-   ``--votes 1`` is the paper.
+   intended action picks a window of the decoder's held-out recordings (the 80 recordings it
+   never trained on, shipped with eirl; ``--bonn DIR`` or ``EIRL_BONN_DIR`` reads the same
+   recordings from a Bonn folder) of the class mapped to the action, and the decoded class's
+   action is executed. ``--channel confusion`` samples the executed action from the decoder's
+   measured cross-validation confusion matrix instead (also the fallback for a decoder without
+   stored held-out recordings), ``--channel perfect`` executes every intended action. The output
+   says which. Each command is decided by a plurality vote over ``--votes`` (default 5) decoded
+   windows of the intended class (ties: the largest summed logit): with one window the shipped
+   decoder executes the intended action 71.2 % of the time (per action 89.8, 75.7, 62.1, 57.2
+   %), with 5 consecutive windows 76.3 % (98.2, 79.3, 68.3, 59.4 %; 3 windows: 74.3 %, 7: 77.8
+   %). results.json records the expected and the measured per-command accuracy of each run, per
+   action too. ``--votes 1`` is the paper.
 2. Simulated operators (5 operators x 10 trials, the paper's protocol: 6 trials with wind, then
    4 with wind on with probability 0.5), or a demonstration set given with ``--demos FILE``.
 3. Qualification (reached the goal, no wind push, shortest length).
