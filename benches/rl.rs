@@ -1,6 +1,6 @@
 //! eirl-rl benches: A* against the `pathfinding` crate's `astar` on the same maps with the same
 //! heuristic (8×8 and a 1024×1024 random map), 60,000 Q-learning episodes on the deterministic
-//! 8×8 map, value iteration at γ = 0.99 beside the state-order sweeps it replaced (issue 10;
+//! 8×8 map, value iteration at γ = 0.99 beside the solvers it replaced (issue 10;
 //! `EIRL_BENCH_VI_SIZES=64,256,1024` for other sizes) with the cost in sparse sweeps, value
 //! iteration and exact evaluation on 64×64 → 256×256 slippery windy maps, and Monte-Carlo
 //! evaluation throughput.
@@ -139,16 +139,22 @@ fn sparse_sweep(w: &GridWorld, v: &[f64], y: &mut [f64]) {
 }
 
 /// Value iteration at γ = 0.99, tol 1e-8 (issue 10): the default solver (policy iteration with
-/// alternating sweeps) beside the state-order sweeps it replaces, in the same run, and the cost
-/// of each in sparse sweeps of the model. Sizes from `EIRL_BENCH_VI_SIZES` (default
-/// `64,128,256`; the README's table adds 512 and 1024).
+/// value-ordered sweeps) beside the previous default (alternating sweeps + solves) and the
+/// state-order sweeps, in the same run, and the cost of each in sparse sweeps of the model. Sizes
+/// from `EIRL_BENCH_VI_SIZES` (default `64,128,256,512` with `--bench`, `64` in test mode; 1024
+/// through the variable or `benches/python/bench_planning.py`).
 fn bench_value_iteration_issue10(c: &mut Criterion) {
+    // `cargo test --benches` (CI, 2 cores) runs each bench once without `--bench`: 64² only there.
+    let bench_mode = std::env::args().any(|a| a == "--bench");
     let sizes: Vec<usize> = std::env::var("EIRL_BENCH_VI_SIZES")
         .ok()
         .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
-        .unwrap_or_else(|| vec![64, 128, 256]);
+        .unwrap_or_else(|| if bench_mode { vec![64, 128, 256, 512] } else { vec![64] });
     let params = ViParams { gamma: 0.99, tol: 1e-8, max_iter: 1_000_000 };
     let old = ViOptions { order: SweepOrder::State, solver: ViSolver::Sweeps, init: None };
+    // The default before the value order (issue 10's first part): alternating sweeps + solves.
+    let alternating =
+        ViOptions { order: SweepOrder::Alternating, solver: ViSolver::PolicyIteration, init: None };
     for slippery in [false, true] {
         let name = if slippery { "slippery_wind0.1" } else { "deterministic_wind0.1" };
         let mut g = quick_group(c, &format!("value_iteration_gamma0.99_{name}"));
@@ -163,6 +169,12 @@ fn bench_value_iteration_issue10(c: &mut Criterion) {
                 value_iteration(&w, Reward::Schedule, &params).map(|r| r.iterations).expect("converges")
             });
             let new = value_iteration(&w, Reward::Schedule, &params).expect("converges");
+            let t_alt = time_it(1, || {
+                value_iteration_with(&w, Reward::Schedule, &params, &alternating)
+                    .map(|r| r.iterations)
+                    .expect("converges")
+            });
+            let alt = value_iteration_with(&w, Reward::Schedule, &params, &alternating).expect("converges");
             let t_old = time_it(1, || {
                 value_iteration_with(&w, Reward::Schedule, &params, &old)
                     .map(|r| r.iterations)
@@ -173,14 +185,20 @@ fn bench_value_iteration_issue10(c: &mut Criterion) {
                 new.values.iter().zip(&reference.values).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
             println!(
                 "value_iteration {name} {n}x{n}: new {:.1} ms ({} sweeps + {} linear iterations in {} solves, \
-                 = {:.0} sparse sweeps of {:.2} ms), state-order sweeps {:.1} ms ({} sweeps, = {:.0} sparse \
-                 sweeps), speed-up {:.1}x, max |ΔV| {diff:.1e}",
+                 = {:.0} sparse sweeps of {:.2} ms); alternating + solves {:.1} ms ({} sweeps + {} linear \
+                 iterations, = {:.0} sparse sweeps, {:.1}x); state-order sweeps {:.1} ms ({} sweeps, = {:.0} \
+                 sparse sweeps, {:.1}x); max |ΔV| {diff:.1e}",
                 t_new * 1e3,
                 new.iterations,
                 new.linear_iterations,
                 new.policy_solves,
                 t_new / t_sweep,
                 t_sweep * 1e3,
+                t_alt * 1e3,
+                alt.iterations,
+                alt.linear_iterations,
+                t_alt / t_sweep,
+                t_alt / t_new,
                 t_old * 1e3,
                 reference.iterations,
                 t_old / t_sweep,

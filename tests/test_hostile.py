@@ -184,6 +184,10 @@ CASES: list[Case] = [
          "d = eirl.Demonstrations.from_actions(world8, ['RRRRRRRDDDDDDD'])\nstarted()\n"
          "eirl.apprenticeship(world8, d, inner='q_learning', q_episodes=10**12)",
          raises="KeyboardInterrupt", interrupt=True),  # fmt: skip
+    Case("ctrl-c-value-iteration", 4,
+         "w = eirl.GridWorld(eirl.GridMap.random(128, 0.8, 7), is_slippery=True, wind=0.1)\nstarted()\n"
+         "eirl.value_iteration(w, 1 - 1e-9, 1e-300, max_iter=10**12)", raises="KeyboardInterrupt",
+         interrupt=True),  # fmt: skip
     Case("ctrl-c-random-map", 4, "started()\neirl.GridMap.random(2048, 0.3, 0)", raises="KeyboardInterrupt",
          interrupt=True),  # fmt: skip
     Case("ctrl-c-cli-plan", 4, argv=["plan", "--method", "shaped", "--episodes", str(10**12), "--out", "p.json"],

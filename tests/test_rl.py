@@ -134,14 +134,16 @@ def test_bad_input_raises_typed_errors() -> None:
 
 
 @pytest.mark.parametrize("solver", ["policy_iteration", "sweeps"])
-@pytest.mark.parametrize("order", ["alternating", "goal_distance", "state"])
+@pytest.mark.parametrize("order", ["value", "alternating", "goal_distance", "state"])
 def test_value_iteration_solvers_reach_the_same_fixed_point(solver: str, order: str) -> None:
     world = eirl.GridWorld(eirl.GridMap.builtin("8x8"), is_slippery=True, success_rate=0.8, wind=0.2)
     res = eirl.value_iteration(world, gamma=0.95, full=True, solver=solver, order=order)
     assert isinstance(res, eirl.ValueIterationResult)
     np.testing.assert_allclose(res.values, bellman_solve(world, 0.95, world.state_rewards()), atol=1e-7)
     assert res.q.shape == (64, 4) and res.policy.shape == (64,) and res.residual < 1e-10
-    assert res.iterations >= 1 and (res.policy_solves > 0) == (solver == "policy_iteration")
+    assert res.iterations >= 1 and (solver == "policy_iteration" or res.policy_solves == 0)
+    if order != "value":  # the value order solves a policy only once its sweeps are slow
+        assert (res.policy_solves > 0) == (solver == "policy_iteration")
     warm = eirl.value_iteration(world, gamma=0.95, full=True, init=res.values, solver=solver, order=order)
     assert warm.iterations <= 2
     np.testing.assert_allclose(warm.values, res.values, atol=1e-8)

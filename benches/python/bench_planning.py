@@ -3,8 +3,10 @@
 On the random maps ``GridMap.random(N, 0.8, 7)`` with wind 0.1, gamma = 0.99, tol = 1e-8
 (issue 10's setting), for deterministic moves + wind and slippery moves (success 1/3) + wind:
 
-* ``eirl.value_iteration`` (policy iteration with alternating Gauss-Seidel sweeps, the default);
-* the solver before issue 10 in the same run (``solver="sweeps", order="state"``);
+* ``eirl.value_iteration`` (the default: Gauss-Seidel sweeps in decreasing order of value, with
+  policy solves when the sweeps are slow);
+* the previous default (``order="alternating"``: alternating sweeps + a solve after each policy
+  change) and the solver before issue 10 (``solver="sweeps", order="state"``), in the same run;
 * the peer a user would write: Jacobi value iteration with ``scipy.sparse`` on the same CSR model
   (``GridWorld.transition_model()``, terminal values held at 0), when scipy is installed (it is
   not a dependency of eirl: ``pip install scipy`` into the bench's environment);
@@ -14,7 +16,7 @@ On the random maps ``GridMap.random(N, 0.8, 7)`` with wind 0.1, gamma = 0.99, to
 
 Prints a table and writes the figures as JSON (``--json``, read by ``plot_speed.py``).
 Usage: ``python benches/python/bench_planning.py [--sizes 64,128,256] [--json out.json]
-[--no-old] [--no-scipy]``. Timings are the best of ``--repeats`` runs (one run above 256²); the
+[--no-old] [--no-scipy]`` (``--no-old`` skips both older solvers). Timings are the best of ``--repeats`` runs (one run above 256²); the
 step-limited evaluation (limit 2·S, which a wandering policy runs to the end) is timed up to
 ``--limit-eval-max`` (256).
 """
@@ -91,7 +93,7 @@ def main() -> None:
     ap.add_argument("--sizes", default="64,128,256", help="comma-separated map sides")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--json", help="write the figures here")
-    ap.add_argument("--no-old", action="store_true", help="skip the solver before issue 10")
+    ap.add_argument("--no-old", action="store_true", help="skip the two older solvers")
     ap.add_argument("--no-scipy", action="store_true", help="skip the scipy.sparse peer")
     ap.add_argument(
         "--limit-eval-max", type=int, default=256, help="time the step-limited evaluation up to this side only"
@@ -110,6 +112,8 @@ def main() -> None:
             t_new, res = best_of(reps, lambda: eirl.value_iteration(world, GAMMA, TOL, full=True))
             row.update(vi_s=t_new, sweeps=res.iterations, linear_iterations=res.linear_iterations)
             if not args.no_old:
+                t_alt, alt = best_of(reps, lambda: eirl.value_iteration(world, GAMMA, TOL, full=True, order="alternating"))
+                row.update(alt_s=t_alt, alt_sweeps=alt.iterations, alt_linear_iterations=alt.linear_iterations)
                 t_old, old = best_of(
                     reps, lambda: eirl.value_iteration(world, GAMMA, TOL, full=True, solver="sweeps", order="state")
                 )
@@ -135,6 +139,11 @@ def main() -> None:
                 f"VI {t_new * 1e3:9.1f} ms ({res.iterations} sweeps + {res.linear_iterations} linear its,"
                 f" = {row['vi_in_sweeps']:.0f} CSR sweeps)",
             ]
+            if "alt_s" in row:
+                parts.append(
+                    f"alternating {row['alt_s'] * 1e3:9.1f} ms ({row['alt_sweeps']} sweeps +"
+                    f" {row['alt_linear_iterations']} linear its, {row['alt_s'] / t_new:.1f}x)"
+                )
             if "old_s" in row:
                 parts.append(f"old {row['old_s'] * 1e3:9.1f} ms ({row['old_sweeps']} sweeps, {row['old_s'] / t_new:.1f}x)")
             if "scipy_s" in row:

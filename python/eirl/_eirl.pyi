@@ -136,7 +136,7 @@ def value_iteration(
     init: npt.ArrayLike | None = None,
     full: Literal[False] = False,
     solver: str = "policy_iteration",
-    order: str = "alternating",
+    order: str = "value",
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]: ...
 @overload
 def value_iteration(
@@ -149,7 +149,7 @@ def value_iteration(
     init: npt.ArrayLike | None = None,
     full: Literal[True],
     solver: str = "policy_iteration",
-    order: str = "alternating",
+    order: str = "value",
 ) -> ValueIterationResult: ...
 @final
 class QLearningResult:

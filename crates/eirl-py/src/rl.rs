@@ -189,13 +189,16 @@ fn vi_options_from<'a>(
         }
     };
     let order = match order {
+        "value" => SweepOrder::Value,
         "alternating" => SweepOrder::Alternating,
         "goal_distance" => SweepOrder::GoalDistance,
         "state" => SweepOrder::State,
         _ => {
             return Err(invalid(
                 py,
-                format!("invalid order {order:?}: use \"alternating\", \"goal_distance\" or \"state\""),
+                format!(
+                    "invalid order {order:?}: use \"value\", \"alternating\", \"goal_distance\" or \"state\""
+                ),
             ));
         }
     };
@@ -207,12 +210,12 @@ fn vi_options_from<'a>(
 /// `ValueIterationResult` (values, Q, policy and the sweep counts). `state_reward` (one float
 /// per state, paid on entering it) replaces the world's schedule; `init` (one float per state)
 /// starts from those values instead of 0. `solver` (`"policy_iteration"`, the default, or
-/// `"sweeps"`) and `order` (`"alternating"`, the default, `"goal_distance"` or `"state"`, the
-/// solver before 0.2) choose how the fixed point is reached; every choice stops on the same rule.
+/// `"sweeps"`) and `order` (`"value"`, the default, `"alternating"`, `"goal_distance"` or
+/// `"state"`, the solver before 0.2) choose how the fixed point is reached; every choice stops on the same rule.
 #[pyfunction]
 #[pyo3(signature = (
     world, gamma = 0.9, tol = 1e-10, state_reward = None, max_iter = 100_000, *, init = None,
-    full = false, solver = "policy_iteration", order = "alternating"
+    full = false, solver = "policy_iteration", order = "value"
 ))]
 #[expect(clippy::too_many_arguments, reason = "the Python signature of the public API")]
 fn value_iteration(
@@ -230,12 +233,11 @@ fn value_iteration(
     let world = world.world.clone();
     let params = ViParams { gamma, tol, max_iter };
     let options = vi_options_from(py, solver, order, init.as_deref())?;
-    let vi = py
-        .detach(|| {
-            let reward = state_reward.as_deref().map_or(Reward::Schedule, Reward::PerState);
-            eirl_rl::value_iteration_with(&world, reward, &params, &options)
-        })
-        .map_err(rl_err)?;
+    let vi = crate::interrupt::run(py, || {
+        let reward = state_reward.as_deref().map_or(Reward::Schedule, Reward::PerState);
+        eirl_rl::value_iteration_with(&world, reward, &params, &options)
+    })?
+    .map_err(rl_err)?;
     if full {
         return Ok(Py::new(py, PyValueIteration { inner: vi })?.into_any());
     }

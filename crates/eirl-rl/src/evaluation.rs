@@ -479,7 +479,7 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
         }
     }
     let mut visits = vec![0.0; nc];
-    let sol = sys.solve(&b, &mut visits, SOLVE_TOL, 20_000);
+    let sol = sys.solve(&b, &mut visits, SOLVE_TOL, 20_000)?;
     let Some(_) = sol else {
         return Err(Error::NotConverged { iterations: 20_000, residual: f64::NAN, tol: SOLVE_TOL });
     };

@@ -115,7 +115,16 @@ impl System {
     /// right-preconditioned BiCGSTAB (restarted on a breakdown). `None` when `max_iter`
     /// iterations end above `tol` or the iteration breaks down for good (`x` then holds the
     /// best iterate seen, which the caller may discard).
-    pub(crate) fn solve(&self, b: &[f64], x: &mut [f64], tol: f64, max_iter: usize) -> Option<Solve> {
+    ///
+    /// # Errors
+    /// `Interrupted` when the caller's stop flag is set (checked every iteration).
+    pub(crate) fn solve(
+        &self,
+        b: &[f64],
+        x: &mut [f64],
+        tol: f64,
+        max_iter: usize,
+    ) -> Result<Option<Solve>, eirl_gridworld::Error> {
         let n = self.len();
         debug_assert_eq!(self.lower.len(), n, "call finish() first");
         let mut r = vec![0.0; n];
@@ -123,7 +132,7 @@ impl System {
         let scaled = |x: &[f64]| tol * norm(x).max(1.0);
         let mut res = self.residual(b, x, &mut r);
         if res <= scaled(x) {
-            return Some(Solve { iterations: 0, residual: res });
+            return Ok(Some(Solve { iterations: 0, residual: res }));
         }
         let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
         let (mut p, mut v, mut y, mut z, mut t) =
@@ -133,6 +142,7 @@ impl System {
         let mut restarts = 0;
         let mut it = 0;
         while it < max_iter {
+            eirl_gridworld::limits::check_interrupt()?;
             it += 1;
             let rho_new = dot(&r_hat, &r);
             let near = rho_new.abs() < 1e-10 * dot(&r_hat, &r_hat).sqrt() * dot(&r, &r).sqrt();
@@ -145,7 +155,7 @@ impl System {
                 }
                 res = self.residual(b, x, &mut r);
                 if res <= scaled(x) {
-                    return Some(Solve { iterations: it, residual: res });
+                    return Ok(Some(Solve { iterations: it, residual: res }));
                 }
                 r_hat.copy_from_slice(&r);
                 p.fill(0.0);
@@ -173,7 +183,7 @@ impl System {
             if norm(&r) <= scaled(x) {
                 res = self.residual(b, x, &mut r);
                 if res <= scaled(x) {
-                    return Some(Solve { iterations: it, residual: res });
+                    return Ok(Some(Solve { iterations: it, residual: res }));
                 }
             }
             self.precondition(&r, &mut z);
@@ -188,10 +198,44 @@ impl System {
             if norm(&r) <= scaled(x) {
                 res = self.residual(b, x, &mut r);
                 if res <= scaled(x) {
-                    return Some(Solve { iterations: it, residual: res });
+                    return Ok(Some(Solve { iterations: it, residual: res }));
                 }
             }
         }
-        None
+        Ok(None)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicBool;
+
+    /// `x_i − 0.5 x_{i+1} = 1` on a chain: solved, and stopped by a set stop flag.
+    #[test]
+    fn solves_and_stops_on_the_flag() {
+        let n = 50;
+        let mut sys = System::default();
+        sys.clear();
+        for i in 0..n {
+            if i + 1 < n {
+                sys.cols.push(i as u32 + 1);
+                sys.w.push(0.5);
+            }
+            sys.diag.push(1.0);
+            sys.offsets.push(sys.cols.len());
+        }
+        sys.finish();
+        let b = vec![1.0; n];
+        let mut x = vec![0.0; n];
+        let solve = sys.solve(&b, &mut x, 1e-12, 100).unwrap().unwrap();
+        assert!(solve.residual <= 1e-12 * 2.0);
+        // Exact: x_{n-1} = 1, x_i = 1 + 0.5 x_{i+1}, so x_0 = 2 − 2^{1−n}.
+        assert!((x[0] - (2.0 - 0.5f64.powi(n as i32 - 1))).abs() < 1e-10);
+        let flag = Arc::new(AtomicBool::new(true));
+        let mut y = vec![0.0; n];
+        let r = eirl_gridworld::limits::with_stop_flag(flag, || sys.solve(&b, &mut y, 1e-12, 100));
+        assert_eq!(r, Err(eirl_gridworld::Error::Interrupted));
     }
 }

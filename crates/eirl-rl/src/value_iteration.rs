@@ -4,7 +4,7 @@ use crate::error::{Error, Result, ensure};
 use crate::policy::greedy_policy;
 use crate::reward::Reward;
 use crate::sparse::System;
-use eirl_gridworld::{Action, GridMap, GridWorld, Tile};
+use eirl_gridworld::{Action, GridMap, GridWorld, Tile, limits};
 use std::collections::VecDeque;
 
 /// Hyperparameters of [`value_iteration`].
@@ -42,10 +42,18 @@ impl ViParams {
 /// the order only decides how many sweeps reach it and what each costs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SweepOrder {
+    /// Outwards from the goals, then by decreasing value (the default, issue 10): the first sweep
+    /// visits the states by BFS distance to the nearest goal (4 moves, holes as walls), and the
+    /// states are then re-sorted by their values, highest first, so that the likeliest next
+    /// state of a greedy move is (nearly always) swept before the state itself and a sweep
+    /// carries the values from the goals across the whole map. The model's rows are copied
+    /// once into that order (with `γ` and the expected entry reward folded in, terminal next
+    /// states dropped), so each sweep streams through memory.
+    #[default]
+    Value,
     /// State order, forwards and backwards on alternate sweeps (symmetric Gauss–Seidel): values
     /// flow both ways across the map in two sweeps, and each sweep streams through the model in
-    /// memory order (the default).
-    #[default]
+    /// memory order (the default before issue 10's second part).
     Alternating,
     /// Outwards from the goals: states by increasing BFS distance to the nearest goal (4 moves,
     /// holes as walls), then the states no goal can be reached from. Fewest sweeps on a world
@@ -59,7 +67,7 @@ pub enum SweepOrder {
 /// Options of [`value_iteration_with`] beyond [`ViParams`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ViOptions<'a> {
-    /// The Bellman sweep order. Default [`SweepOrder::Alternating`].
+    /// The Bellman sweep order. Default [`SweepOrder::Value`].
     pub order: SweepOrder,
     /// Initial values (a warm start, e.g. the previous solve of a nearby reward), one finite
     /// value per state; terminal entries are ignored (held at 0). `None`: start from 0.
@@ -78,7 +86,9 @@ pub enum ViSolver {
     /// goals, to `max(0.1 · tol, 0.5 · residual) · (1 − γ)`, the values to within that), so a
     /// few policy improvements replace the hundreds of sweeps a slippery world needs at
     /// `γ = 0.99`. Plain sweeps for `γ = 1` (the policy's system may be singular) and after a
-    /// failed solve.
+    /// failed solve. Under [`SweepOrder::Value`] a solve follows a sweep only while the sweeps
+    /// contract slowly (by less than a factor 0.9 per sweep over the last four): on a
+    /// deterministic windy map the ordered sweeps alone are cheaper.
     #[default]
     PolicyIteration,
     /// Gauss–Seidel Bellman sweeps only.
@@ -107,9 +117,9 @@ pub struct ValueIteration {
 }
 
 /// Solves `V(s) = max_a Σ_{s'} T[s, a, s'] · (r(s, s') + γ V(s'))` over the sparse model:
-/// Gauss–Seidel Bellman sweeps in alternating state order ([`SweepOrder::Alternating`]), each
-/// followed, when its greedy policy changed, by a linear solve of that policy's values
-/// ([`ViSolver::PolicyIteration`]).
+/// forward Gauss–Seidel Bellman sweeps outwards from the goals, then in decreasing order of value
+/// ([`SweepOrder::Value`]), with a linear solve of the greedy policy's values once the sweeps
+/// contract slowly (a slippery world; [`ViSolver::PolicyIteration`]).
 ///
 /// Terminal states are absorbing with reward 0, so `V = 0` there and they are not swept. The
 /// iteration stops once a Bellman sweep changes no value by `tol` or more
@@ -181,7 +191,7 @@ fn sweep_order(map: &GridMap, order: SweepOrder) -> Vec<u32> {
         SweepOrder::State | SweepOrder::Alternating => {
             (0..n as u32).filter(|&s| !map.is_terminal(s as usize)).collect()
         }
-        SweepOrder::GoalDistance => {
+        SweepOrder::GoalDistance | SweepOrder::Value => {
             const UNSEEN: u32 = u32::MAX;
             let mut dist = vec![UNSEEN; n];
             let mut queue: VecDeque<usize> = map.goals().iter().copied().collect();
@@ -251,6 +261,9 @@ pub fn value_iteration_with(
             v[s] = init[s];
         }
     }
+    if options.order == SweepOrder::Value {
+        return value_ordered(world, &r, v, options.init.is_some(), params, options.solver);
+    }
     let live = sweep_order(map, options.order);
     let backup = |v: &[f64], s: usize, a: usize| {
         let (next, prob) = model.row(s, a);
@@ -274,6 +287,7 @@ pub fn value_iteration_with(
     let solve_tol = 0.1 * params.tol * (1.0 - gamma);
     let mut failures = 0;
     while iterations < params.max_iter {
+        limits::check_interrupt()?;
         iterations += 1;
         residual = 0.0;
         let mut changed = false;
@@ -305,7 +319,7 @@ pub fn value_iteration_with(
             x.clear();
             x.extend(flow.iter().map(|&s| v[s as usize]));
             policy_solves += 1;
-            match sys.solve(&b, &mut x, solve_tol.max(0.5 * residual * (1.0 - gamma)), 2_000) {
+            match sys.solve(&b, &mut x, solve_tol.max(0.5 * residual * (1.0 - gamma)), 2_000)? {
                 Some(solve) => {
                     linear_iterations += solve.iterations;
                     for (&s, &xi) in flow.iter().zip(&x) {
@@ -324,6 +338,206 @@ pub fn value_iteration_with(
         let s = s as usize;
         for a in 0..4 {
             q[s * 4 + a] = backup(&v, s, a);
+        }
+    }
+    let policy = greedy_policy(&q);
+    Ok(ValueIteration { values: v, q, policy, iterations, residual, policy_solves, linear_iterations })
+}
+
+/// The live states' Bellman rows copied in one order ([`SweepOrder::Value`]): row `4 i + a` is
+/// action `a` of the state at position `i`, with its live next states as positions, `γ · p` per
+/// entry and the row's expected entry reward `c = Σ_{s'} p · r[s']` (terminal next states hold
+/// value 0, so only their reward enters).
+struct Ordered {
+    /// Position → state.
+    states: Vec<u32>,
+    offsets: Vec<u32>,
+    cols: Vec<u32>,
+    w: Vec<f64>,
+    c: Vec<f64>,
+}
+
+impl Ordered {
+    fn new(world: &GridWorld, r: &[f64], gamma: f64, states: Vec<u32>, pos: &mut [u32]) -> Self {
+        let (model, map) = (world.model(), world.map());
+        for (i, &s) in states.iter().enumerate() {
+            pos[s as usize] = i as u32;
+        }
+        let rows = states.len() * 4;
+        let (mut offsets, mut c) = (Vec::with_capacity(rows + 1), Vec::with_capacity(rows));
+        let (mut cols, mut w) = (Vec::with_capacity(model.nnz()), Vec::with_capacity(model.nnz()));
+        offsets.push(0u32);
+        for &s in &states {
+            for a in 0..4 {
+                let (next, prob) = model.row(s as usize, a);
+                let mut ci = 0.0;
+                for (&t, &p) in next.iter().zip(prob) {
+                    ci += p * r[t as usize];
+                    if !map.is_terminal(t as usize) {
+                        cols.push(pos[t as usize]);
+                        w.push(gamma * p);
+                    }
+                }
+                c.push(ci);
+                offsets.push(cols.len() as u32);
+            }
+        }
+        Self { states, offsets, cols, w, c }
+    }
+
+    /// `Q(i, a)` from the values `x` (by position).
+    #[inline]
+    fn q(&self, x: &[f64], row: usize) -> f64 {
+        let (lo, hi) = (self.offsets[row] as usize, self.offsets[row + 1] as usize);
+        let mut acc = self.c[row];
+        for (&j, &w) in self.cols[lo..hi].iter().zip(&self.w[lo..hi]) {
+            acc += w * x[j as usize];
+        }
+        acc
+    }
+
+    /// One forward Gauss–Seidel Bellman sweep; the largest change and whether a greedy action
+    /// changed.
+    fn sweep(&self, x: &mut [f64], greedy: &mut [u8]) -> (f64, bool) {
+        let (mut residual, mut changed) = (0.0f64, false);
+        for i in 0..x.len() {
+            let (mut best, mut arg) = (f64::NEG_INFINITY, 0u8);
+            for a in 0..4 {
+                let q = self.q(x, 4 * i + a);
+                if q > best {
+                    (best, arg) = (q, a as u8);
+                }
+            }
+            residual = residual.max((best - x[i]).abs());
+            x[i] = best;
+            changed |= greedy[i] != arg;
+            greedy[i] = arg;
+        }
+        (residual, changed)
+    }
+
+    /// `A = I − γ P_π`, `b = r̄_π` of the greedy policy, rows in this order.
+    fn policy_system(&self, greedy: &[u8], sys: &mut System, b: &mut Vec<f64>) {
+        sys.clear();
+        b.clear();
+        for (i, &g) in greedy.iter().enumerate() {
+            let row = 4 * i + usize::from(g);
+            let (lo, hi) = (self.offsets[row] as usize, self.offsets[row + 1] as usize);
+            let mut diag = 1.0;
+            for (&j, &w) in self.cols[lo..hi].iter().zip(&self.w[lo..hi]) {
+                if j as usize == i {
+                    diag -= w;
+                } else {
+                    sys.cols.push(j);
+                    sys.w.push(w);
+                }
+            }
+            b.push(self.c[row]);
+            sys.diag.push(diag);
+            sys.offsets.push(sys.cols.len());
+        }
+        sys.finish();
+    }
+}
+
+/// Sorts `items` by decreasing `value` (ties in their present order, exactly: by index).
+fn by_value(items: &mut [u32], value: impl Fn(u32) -> f64) {
+    let mut keyed: Vec<(f64, u32, u32)> =
+        items.iter().enumerate().map(|(k, &i)| (value(i), k as u32, i)).collect();
+    keyed.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    for (slot, &(_, _, i)) in items.iter_mut().zip(&keyed) {
+        *slot = i;
+    }
+}
+
+/// A policy solve is worth its cost once the sweeps contract slower than this per sweep
+/// (the geometric mean of the last four ratios of successive residuals): a slippery world's
+/// sweeps contract at about 0.94 at γ = 0.99, a deterministic windy world's at 0.6–0.9, where
+/// the greedy policy still changes after each solve and the sweeps alone are cheaper (our
+/// measurements, ARCHITECTURE.md).
+const SLOW_RATE: f64 = 0.9;
+
+/// [`SweepOrder::Value`]: forward Gauss–Seidel sweeps over the [`Ordered`] rows, first by goal
+/// distance, re-sorted by value after the first sweep; a policy solve when the sweeps are slow
+/// ([`SLOW_RATE`]) and [`ViSolver::PolicyIteration`] is asked for.
+fn value_ordered(
+    world: &GridWorld,
+    r: &[f64],
+    mut v: Vec<f64>,
+    warm: bool,
+    params: &ViParams,
+    solver: ViSolver,
+) -> Result<ValueIteration> {
+    let (model, map) = (world.model(), world.map());
+    let gamma = params.gamma;
+    let mut pos = vec![u32::MAX; world.n_states()];
+    let mut states = sweep_order(map, SweepOrder::GoalDistance);
+    if warm {
+        // A warm start already knows the values: sweep in their order from the start.
+        by_value(&mut states, |s| v[s as usize]);
+    }
+    let mut ord = Ordered::new(world, r, gamma, states, &mut pos);
+    let mut x: Vec<f64> = ord.states.iter().map(|&s| v[s as usize]).collect();
+    let mut greedy = vec![u8::MAX; x.len()];
+    let policy_iteration = solver == ViSolver::PolicyIteration && gamma < 1.0;
+    let (mut iterations, mut policy_solves, mut linear_iterations, mut failures) = (0, 0, 0, 0);
+    let (mut residual, mut previous) = (f64::INFINITY, f64::INFINITY);
+    let (mut rates, mut unsolved) = ([0.0f64; 4], true);
+    let (mut sys, mut b) = (System::default(), Vec::new());
+    // The policy's values to `0.1 tol`: ‖(I − γP)⁻¹‖∞ ≤ 1 / (1 − γ).
+    let solve_tol = 0.1 * params.tol * (1.0 - gamma);
+    while iterations < params.max_iter {
+        limits::check_interrupt()?;
+        iterations += 1;
+        let changed;
+        (residual, changed) = ord.sweep(&mut x, &mut greedy);
+        unsolved |= changed;
+        if residual < params.tol || residual.is_nan() {
+            break;
+        }
+        rates.rotate_left(1);
+        rates[3] = residual / previous;
+        previous = residual;
+        let mean_rate = rates.iter().product::<f64>().powf(0.25);
+        if iterations == 1 && !warm {
+            // Re-sort by value: the likeliest next state of a greedy move comes first.
+            let mut idx: Vec<u32> = (0..x.len() as u32).collect();
+            by_value(&mut idx, |i| x[i as usize]);
+            let states = idx.iter().map(|&i| ord.states[i as usize]).collect();
+            x = idx.iter().map(|&i| x[i as usize]).collect();
+            greedy = idx.iter().map(|&i| greedy[i as usize]).collect();
+            ord = Ordered::new(world, r, gamma, states, &mut pos);
+        } else if policy_iteration && unsolved && mean_rate > SLOW_RATE && failures < 3 {
+            // The greedy policy changed since the last solve (or was never solved).
+            (rates, unsolved) = ([0.0; 4], false);
+            ord.policy_system(&greedy, &mut sys, &mut b);
+            let mut y = x.clone();
+            policy_solves += 1;
+            match sys.solve(&b, &mut y, solve_tol.max(0.5 * residual * (1.0 - gamma)), 2_000)? {
+                Some(solve) => {
+                    linear_iterations += solve.iterations;
+                    x = y;
+                }
+                None => failures += 1,
+            }
+        }
+    }
+    if residual.is_nan() || residual >= params.tol {
+        return Err(Error::NotConverged { iterations, residual, tol: params.tol });
+    }
+    for (&s, &xi) in ord.states.iter().zip(&x) {
+        v[s as usize] = xi;
+    }
+    let mut q = vec![0.0; v.len() * 4];
+    for &s in &ord.states {
+        let s = s as usize;
+        for a in 0..4 {
+            let (next, prob) = model.row(s, a);
+            q[s * 4 + a] = next
+                .iter()
+                .zip(prob)
+                .map(|(&t, &p)| p * (r[t as usize] + gamma * v[t as usize]))
+                .sum::<f64>();
         }
     }
     let policy = greedy_policy(&q);

@@ -55,3 +55,27 @@ fn huge_rewards_are_refused() {
     let e = q_learning(&world, Reward::PerState(&r), &params, None).unwrap_err();
     assert!(e.to_string().contains("over the magnitude limit 1e100"), "{e}");
 }
+
+/// Value iteration (its sweeps and its BiCGSTAB solves) stops on the flag: a solve that would
+/// run for hours (γ = 1 − 10⁻⁶, a tolerance no sweep reaches) ends with `Interrupted`.
+#[test]
+fn value_iteration_stops_on_the_flag() {
+    use eirl_gridworld::Dynamics;
+    use eirl_rl::{SweepOrder, ViOptions, ViParams, ViSolver, value_iteration_with};
+    let map = GridMap::random(128, 0.8, 7).unwrap();
+    let params = ViParams { gamma: 1.0 - 1e-6, tol: 1e-300, max_iter: usize::MAX };
+    for dynamics in [Dynamics::windy(0.1), Dynamics::slippery(1.0 / 3.0, 0.1)] {
+        let world = GridWorld::new(map.clone(), WorldParams { dynamics, ..Default::default() }).unwrap();
+        for order in [SweepOrder::Value, SweepOrder::Alternating] {
+            for solver in [ViSolver::PolicyIteration, ViSolver::Sweeps] {
+                let options = ViOptions { order, solver, init: None };
+                let t = std::time::Instant::now();
+                let e = stopped_after(|| value_iteration_with(&world, Reward::Schedule, &params, &options))
+                    .unwrap_err();
+                assert_eq!(e, Error::GridWorld(GwError::Interrupted), "{dynamics:?} {order:?} {solver:?}");
+                // Generous: the flag is set after 200 ms and checked every sweep (about 1 ms here).
+                assert!(t.elapsed() < Duration::from_secs(60), "{:?}", t.elapsed());
+            }
+        }
+    }
+}

@@ -1,7 +1,7 @@
 //! Value iteration against an independent dense computation (nalgebra), and its errors.
 #![expect(clippy::unwrap_used, reason = "the test helpers fail loudly on a bad fixture")]
 
-use eirl_gridworld::{Dynamics, GridMap, GridWorld, RewardSchedule, WorldParams};
+use eirl_gridworld::{Action, Dynamics, GridMap, GridWorld, RewardSchedule, Tile, WorldParams};
 use eirl_rl::{
     Error, Reward, SweepOrder, ViOptions, ViParams, ViSolver, greedy_policy, value_iteration,
     value_iteration_with,
@@ -166,7 +166,12 @@ fn every_order_and_solver_matches_the_state_order_sweeps() {
                     let reference = value_iteration_with(&w, reward, &p, &reference_opts).unwrap();
                     // Each stops within tol·γ/(1 − γ) of V*, so two runs agree to twice that.
                     let bound = 2.0 * tol * gamma / (1.0 - gamma) + 1e-12;
-                    for order in [SweepOrder::Alternating, SweepOrder::GoalDistance, SweepOrder::State] {
+                    for order in [
+                        SweepOrder::Value,
+                        SweepOrder::Alternating,
+                        SweepOrder::GoalDistance,
+                        SweepOrder::State,
+                    ] {
                         for solver in [ViSolver::PolicyIteration, ViSolver::Sweeps] {
                             let vi = value_iteration_with(
                                 &w,
@@ -186,10 +191,18 @@ fn every_order_and_solver_matches_the_state_order_sweeps() {
                                 "{size} {dynamics:?} {order:?} {solver:?} γ {gamma}: {worst:e}"
                             );
                             assert!(vi.residual < tol);
-                            // A warm start from the answer converges at once to the same values.
+                            // A warm start from the answer converges at once to the same values (the
+                            // value order sorts the states by the values given, so its sweeps visit
+                            // them in another order than the run that produced them: a few sweeps).
                             let warm = ViOptions { order, solver, init: Some(&vi.values) };
                             let again = value_iteration_with(&w, reward, &p, &warm).unwrap();
-                            assert!(again.iterations <= 2, "{}", again.iterations);
+                            let most = if order == SweepOrder::Value { 5 } else { 2 };
+                            assert!(
+                                again.iterations <= most,
+                                "{size} {dynamics:?} {order:?} {solver:?} γ {gamma}: {} (first run {})",
+                                again.iterations,
+                                vi.iterations
+                            );
                             assert!(again.values.iter().zip(&vi.values).all(|(a, b)| (a - b).abs() < bound));
                         }
                     }
@@ -219,4 +232,85 @@ fn policy_iteration_takes_fewer_sweeps_on_a_slippery_map() {
     assert!(new.policy_solves >= 1);
     assert!(new.iterations + new.linear_iterations < old.iterations, "{new:?} vs {}", old.iterations);
     assert_eq!(old.policy_solves + old.linear_iterations, 0);
+}
+
+/// The value order (the default) against a dense exact solve and against the state-order sweeps
+/// (the solver before issue 10) on small random maps: deterministic and slippery moves, with and
+/// without wind, several discounts, both solvers.
+#[test]
+fn the_value_order_matches_the_dense_solve_and_the_state_order() {
+    for (size, seed) in [(6, 4), (10, 5), (12, 6)] {
+        let map = GridMap::random(size, 0.8, seed).unwrap();
+        for dynamics in [
+            Dynamics::default(),
+            Dynamics::windy(0.1),
+            Dynamics::windy(0.4),
+            Dynamics::slippery(1.0 / 3.0, 0.0),
+            Dynamics::slippery(1.0 / 3.0, 0.1),
+        ] {
+            for reward in [RewardSchedule::default(), RewardSchedule::SHAPED] {
+                let w =
+                    GridWorld::new(map.clone(), WorldParams { dynamics, reward, max_steps: None }).unwrap();
+                let r = w.state_rewards().to_vec();
+                for gamma in [0.5, 0.9, 0.99] {
+                    let p = ViParams { gamma, tol: 1e-10, ..Default::default() };
+                    let old = ViOptions { order: SweepOrder::State, solver: ViSolver::Sweeps, init: None };
+                    let reference = value_iteration_with(&w, Reward::Schedule, &p, &old).unwrap();
+                    let scale = r.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+                    let bound = 2.0 * p.tol * gamma / (1.0 - gamma) * scale + 1e-12;
+                    for solver in [ViSolver::PolicyIteration, ViSolver::Sweeps] {
+                        let opts = ViOptions { order: SweepOrder::Value, solver, init: None };
+                        let vi = value_iteration_with(&w, Reward::Schedule, &p, &opts).unwrap();
+                        assert!(vi.residual < p.tol);
+                        let (dense, q) = policy_value(&w, &r, &vi.policy, gamma);
+                        for s in 0..w.n_states() {
+                            let what =
+                                format!("{size} {dynamics:?} {reward:?} γ {gamma} {solver:?} state {s}");
+                            assert!(
+                                (vi.values[s] - reference.values[s]).abs() < bound,
+                                "{what}: vs state order"
+                            );
+                            // V* is the exact value of its greedy policy, and that policy is greedy
+                            // with respect to its own exact value.
+                            assert!((vi.values[s] - dense[s]).abs() < 1e-7 * scale, "{what}: vs dense");
+                            let best = q[s * 4..s * 4 + 4].iter().fold(f64::NEG_INFINITY, |m, &x| m.max(x));
+                            assert!((best - dense[s]).abs() < 1e-7 * scale, "{what}: not optimal");
+                        }
+                        assert_eq!(vi.policy, greedy_policy(&vi.q));
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The value order's first sweep carries the values of a deterministic map from the goal to
+/// every state: exact after one sweep, confirmed by the second.
+#[test]
+fn the_value_order_solves_a_deterministic_map_in_two_sweeps() {
+    let w = GridWorld::deterministic(GridMap::random(32, 0.8, 3).unwrap()).unwrap();
+    let vi =
+        value_iteration(&w, Reward::Schedule, &ViParams { gamma: 0.99, tol: 1e-12, ..Default::default() })
+            .unwrap();
+    assert_eq!((vi.iterations, vi.policy_solves), (2, 0));
+    // Independent BFS from the goals, holes as walls.
+    let map = w.map();
+    let mut d = vec![usize::MAX; map.n_states()];
+    let mut queue: std::collections::VecDeque<usize> = map.goals().iter().copied().collect();
+    for &g in map.goals() {
+        d[g] = 0;
+    }
+    while let Some(s) = queue.pop_front() {
+        for a in Action::ALL {
+            let t = map.neighbor(s, a);
+            if d[t] == usize::MAX && map.tile(t) != Tile::Hole {
+                d[t] = d[s] + 1;
+                queue.push_back(t);
+            }
+        }
+    }
+    for s in (0..w.n_states()).filter(|&s| !map.is_terminal(s)) {
+        let want = if d[s] == usize::MAX { 0.0 } else { 0.99f64.powi(d[s] as i32 - 1) };
+        assert!((vi.values[s] - want).abs() < 1e-12, "state {s}: {} vs {want}", vi.values[s]);
+    }
 }
