@@ -87,7 +87,7 @@ pub enum ViSolver {
     /// few policy improvements replace the hundreds of sweeps a slippery world needs at
     /// `γ = 0.99`. Plain sweeps for `γ = 1` (the policy's system may be singular) and after a
     /// failed solve. Under [`SweepOrder::Value`] a solve follows a sweep only while the sweeps
-    /// contract slowly (by less than a factor 0.9 per sweep over the last four): on a
+    /// contract slowly (by less than a factor 0.9 per sweep over the last two): on a
     /// deterministic windy map the ordered sweeps alone are cheaper.
     #[default]
     PolicyIteration,
@@ -451,11 +451,13 @@ fn by_value(items: &mut [u32], value: impl Fn(u32) -> f64) {
 }
 
 /// A policy solve is worth its cost once the sweeps contract slower than this per sweep
-/// (the geometric mean of the last four ratios of successive residuals): a slippery world's
+/// (the geometric mean of the last two ratios of successive residuals): a slippery world's
 /// sweeps contract at about 0.94 at γ = 0.99, a deterministic windy world's at 0.6–0.9, where
 /// the greedy policy still changes after each solve and the sweeps alone are cheaper (our
 /// measurements, ARCHITECTURE.md).
 const SLOW_RATE: f64 = 0.9;
+/// How many successive residual ratios [`SLOW_RATE`] is compared with (their geometric mean).
+const RATES: usize = 2;
 
 /// [`SweepOrder::Value`]: forward Gauss–Seidel sweeps over the [`Ordered`] rows, first by goal
 /// distance, re-sorted by value after the first sweep; a policy solve when the sweeps are slow
@@ -482,7 +484,7 @@ fn value_ordered(
     let policy_iteration = solver == ViSolver::PolicyIteration && gamma < 1.0;
     let (mut iterations, mut policy_solves, mut linear_iterations, mut failures) = (0, 0, 0, 0);
     let (mut residual, mut previous) = (f64::INFINITY, f64::INFINITY);
-    let (mut rates, mut unsolved) = ([0.0f64; 4], true);
+    let (mut rates, mut unsolved) = ([0.0f64; RATES], true);
     let (mut sys, mut b) = (System::default(), Vec::new());
     // The policy's values to `0.1 tol`: ‖(I − γP)⁻¹‖∞ ≤ 1 / (1 − γ).
     let solve_tol = 0.1 * params.tol * (1.0 - gamma);
@@ -496,9 +498,9 @@ fn value_ordered(
             break;
         }
         rates.rotate_left(1);
-        rates[3] = residual / previous;
+        rates[RATES - 1] = residual / previous;
         previous = residual;
-        let mean_rate = rates.iter().product::<f64>().powf(0.25);
+        let mean_rate = rates.iter().product::<f64>().powf(1.0 / RATES as f64);
         if iterations == 1 && !warm {
             // Re-sort by value: the likeliest next state of a greedy move comes first.
             let mut idx: Vec<u32> = (0..x.len() as u32).collect();
@@ -509,7 +511,7 @@ fn value_ordered(
             ord = Ordered::new(world, r, gamma, states, &mut pos);
         } else if policy_iteration && unsolved && mean_rate > SLOW_RATE && failures < 3 {
             // The greedy policy changed since the last solve (or was never solved).
-            (rates, unsolved) = ([0.0; 4], false);
+            (rates, unsolved) = ([0.0; RATES], false);
             ord.policy_system(&greedy, &mut sys, &mut b);
             let mut y = x.clone();
             policy_solves += 1;
