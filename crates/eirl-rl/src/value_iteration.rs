@@ -385,6 +385,11 @@ impl Ordered {
         Self { states, offsets, cols, w, c }
     }
 
+    /// Frees the rows (the states stay).
+    fn release(&mut self) {
+        (self.offsets, self.cols, self.w, self.c) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    }
+
     /// `Q(i, a)` from the values `x` (by position).
     #[inline]
     fn q(&self, x: &[f64], row: usize) -> f64 {
@@ -508,6 +513,8 @@ fn value_ordered(
             let states = idx.iter().map(|&i| ord.states[i as usize]).collect();
             x = idx.iter().map(|&i| x[i as usize]).collect();
             greedy = idx.iter().map(|&i| greedy[i as usize]).collect();
+            // Free the old copy first: one copy of the rows at a time.
+            ord.release();
             ord = Ordered::new(world, r, gamma, states, &mut pos);
         } else if policy_iteration && unsolved && mean_rate > SLOW_RATE && failures < 3 {
             // The greedy policy changed since the last solve (or was never solved).
