@@ -346,7 +346,7 @@ def run(args: argparse.Namespace, stdout: TextIO | None = None) -> int:
     if model is None:
         raise StreamError("no decoder model found: pass --decoder MODEL (or set EIRL_DECODER)")
     decoder = eirl.Decoder.load(model)
-    world = eirl.GridWorld(record._load_map(args.map), wind=args.wind)
+    world = eirl.GridWorld(eirl.GridMap.load(args.map), wind=args.wind)
     online = eirl.OnlineDecoder(decoder, hop=args.hop, votes=args.votes)
     session = record.Session(
         world, record.Channel(votes=args.votes), args.operator, args.seed, args.trials,
