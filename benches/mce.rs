@@ -2,11 +2,12 @@
 //! the occupancy of its time-indexed policy) on the slippery 8×8 map — the unit that
 //! `benches/python/bench_mce.py` compares with `imitation`'s `mce_partition_fh` +
 //! `mce_occupancy_measures` — and whole MCE runs on the 8×8 map (five safe expert paths) and a
-//! random 64×64 map (an A* path), discounted, with their iterations printed.
+//! random 64×64 map (an A* path), discounted, with their iterations printed. Throughput: state-steps
+//! (`S × H`) for the iteration benches, evaluations for the whole runs.
 //!
 //! Run: `cargo bench -p eirl-benches --bench mce -- --noplot`.
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use eirl_benches::quick_group;
 use eirl_gridworld::{Action, Dynamics, GridMap, GridWorld, WorldParams};
 use eirl_irl::{DemoStep, Demonstrations, Features, MceParams, Trajectory, mce_irl};
@@ -29,6 +30,8 @@ fn bench(c: &mut Criterion) {
     let r = phi.state_reward(&W).expect("reward");
     let params = SoftViParams { gamma: 0.99, horizon: Some(200), ..SoftViParams::default() };
     let mut g = quick_group(c, "mce");
+    // Throughput in state-steps (S × H = 12,800 per iteration).
+    g.throughput(Throughput::Elements((slippery.n_states() * 200) as u64));
     g.bench_function("iteration_8x8_slippery_h200", |b| {
         b.iter(|| {
             let soft = soft_value_iteration(black_box(&slippery), &r, &params).expect("soft");
@@ -56,6 +59,8 @@ fn bench(c: &mut Criterion) {
         rep.grad_norm,
         rep.total_time * 1e3
     );
+    // Throughput in evaluations (soft backups + occupancies) per second.
+    g.throughput(Throughput::Elements(rep.evaluations as u64));
     g.bench_function("run_8x8", |b| b.iter(|| mce_irl(black_box(&world), &phi, &demos, &mce).expect("run")));
 
     let big = GridWorld::deterministic(GridMap::random(64, 0.8, 1).expect("random map")).expect("world");
@@ -78,6 +83,7 @@ fn bench(c: &mut Criterion) {
         rep.grad_norm,
         rep.total_time * 1e3
     );
+    g.throughput(Throughput::Elements(rep.evaluations as u64));
     g.bench_function("run_64x64", |b| {
         b.iter(|| mce_irl(black_box(&big), &big_phi, &big_demos, &mce).expect("run"))
     });

@@ -3,7 +3,9 @@
 //!
 //! Arrays: rewards, values, occupancies and weights are float64; Q and policies float64 of shape
 //! `(S, 4)`, or `(H, S, 4)` with a horizon (`V` then `(H, S)`). Every long call runs with the
-//! GIL released (`mce_irl` interruptibly: Ctrl-C raises `KeyboardInterrupt`). Errors: bad input
+//! GIL released (`mce_irl` interruptibly: Ctrl-C raises `KeyboardInterrupt`); `state_occupancy`
+//! of a contiguous policy of up to 2²⁰ probabilities reads it in place with the GIL held (a few
+//! milliseconds at most, and no copy into fresh memory). Errors: bad input
 //! → `InvalidInputError` (or its subclasses), a divergent run → `SolverError`, a soft backup that
 //! does not converge → `PlanningError`.
 
@@ -31,16 +33,22 @@ fn shaped<'py>(py: Python<'py>, data: Vec<f64>, shape: &[usize]) -> PyResult<Bou
     ArrayD::from_shape_vec(IxDyn(shape), data).map(|a| a.into_pyarray(py)).map_err(|e| invalid(py, e))
 }
 
-fn soft_arrays<'py>(py: Python<'py>, soft: &SoftValueIteration) -> PyResult<SoftArrays<'py>> {
+/// The `(V, Q, pi)` shapes: `(S,)`/`(S, 4)`, or `(H, S)`/`(H, S, 4)` with a horizon.
+fn soft_shapes(soft: &SoftValueIteration) -> (Vec<usize>, Vec<usize>) {
     let n = soft.n_states;
-    let (v_shape, q_shape): (Vec<usize>, Vec<usize>) = match soft.horizon {
+    match soft.horizon {
         Some(h) => (vec![h, n], vec![h, n, 4]),
         None => (vec![n], vec![n, 4]),
-    };
+    }
+}
+
+/// `(V, Q, pi)`, the solution's arrays moved into numpy (no copy).
+fn soft_arrays(py: Python<'_>, soft: SoftValueIteration) -> PyResult<SoftArrays<'_>> {
+    let (v_shape, q_shape) = soft_shapes(&soft);
     Ok((
-        shaped(py, soft.values.clone(), &v_shape)?,
-        shaped(py, soft.q.clone(), &q_shape)?,
-        shaped(py, soft.policy.clone(), &q_shape)?,
+        shaped(py, soft.values, &v_shape)?,
+        shaped(py, soft.q, &q_shape)?,
+        shaped(py, soft.policy, &q_shape)?,
     ))
 }
 
@@ -66,7 +74,7 @@ fn soft_value_iteration<'py>(
     let r = vector(&state_reward);
     let params = SoftViParams { gamma, horizon, tol, max_iter };
     let soft = py.detach(|| eirl_rl::soft_value_iteration(&world, &r, &params)).map_err(rl_err)?;
-    soft_arrays(py, &soft)
+    soft_arrays(py, soft)
 }
 
 /// The state occupancy `D(s) = Σ_t γ^t P(s_t = s)` (float64, S) of the stochastic policy `pi`
@@ -86,9 +94,20 @@ fn state_occupancy<'py>(
     if shape.last() != Some(&4) || !(2..=3).contains(&shape.len()) {
         return Err(invalid(py, format!("pi must have shape (S, 4) or (H, S, 4), got {shape:?}")));
     }
-    let probs: Vec<f64> = view.iter().copied().collect();
     let world = world.world.clone();
-    let d = py.detach(|| eirl_rl::state_occupancy(&world, &probs, gamma, horizon)).map_err(rl_err)?;
+    // A contiguous policy of up to IN_PLACE entries is read where it lies, with the GIL held (so
+    // no Python thread can change it meanwhile; a few milliseconds at most): copying it into
+    // fresh memory would cost more than the computation. A larger or strided one is copied and
+    // the GIL released.
+    const IN_PLACE: usize = 1 << 20;
+    let d = match view.as_slice() {
+        Some(probs) if probs.len() <= IN_PLACE => eirl_rl::state_occupancy(&world, probs, gamma, horizon),
+        _ => {
+            let probs: Vec<f64> = view.iter().copied().collect();
+            py.detach(|| eirl_rl::state_occupancy(&world, &probs, gamma, horizon))
+        }
+    }
+    .map_err(rl_err)?;
     Ok(d.into_pyarray(py))
 }
 
@@ -171,7 +190,7 @@ impl PyMce {
 
     /// The learned soft-optimal (stochastic) policy: float64 (S, 4), or (H, S, 4) with a horizon.
     fn policy<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        Ok(soft_arrays(py, &self.report.soft)?.2)
+        shaped(py, self.report.soft.policy.clone(), &soft_shapes(&self.report.soft).1)
     }
 
     /// The greedy policy of the soft Q (of Q_0 with a horizon): int64, one action per state.

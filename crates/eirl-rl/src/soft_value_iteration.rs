@@ -126,8 +126,82 @@ impl SoftValueIteration {
     }
 }
 
-/// The model's rows padded to one width `K` (the longest row), laid out `[s][k][a]` so that the
-/// four actions of a state are summed side by side, with `Σ_{s'} T[s,a,s'] r(s')` per `(s, a)`
+/// The model's rows of the non-terminal states, grouped by state and target: live state `i`
+/// (the `i`-th non-terminal state) reaches the targets `to[j]`, `off[i] ≤ j < off[i + 1]`, each
+/// once, with the probabilities `c[j][a] = T[s, a, to[j]]` of the four actions side by side. On a
+/// slippery map a state has at most five targets for its twelve entries: the backup reads each
+/// target's value once for the four actions, and the occupancy pushes a state's mass to each
+/// target once.
+struct Rows {
+    off: Vec<usize>,
+    to: Vec<u32>,
+    c: Vec<[f64; 4]>,
+}
+
+impl Rows {
+    fn new(world: &GridWorld, live: &[usize]) -> Self {
+        let model = world.model();
+        let mut off = Vec::with_capacity(live.len() + 1);
+        let (mut to, mut c) = (Vec::new(), Vec::<[f64; 4]>::new());
+        off.push(0);
+        for &s in live {
+            let first = to.len();
+            for a in 0..4 {
+                let (next, prob) = model.row(s, a);
+                for (&t, &pt) in next.iter().zip(prob) {
+                    let j = match to[first..].iter().position(|&u| u == t) {
+                        Some(j) => first + j,
+                        None => {
+                            to.push(t);
+                            c.push([0.0; 4]);
+                            to.len() - 1
+                        }
+                    };
+                    c[j][a] += pt;
+                }
+            }
+            off.push(to.len());
+        }
+        Self { off, to, c }
+    }
+
+    /// `Σ_j c[j] w[to[j]]` over live state `i`'s targets: its four `Q(s, a)` for
+    /// `w = r + γ V_next`.
+    #[inline(always)]
+    fn q_row(&self, i: usize, w: &[f64]) -> [f64; 4] {
+        let (lo, hi) = (self.off[i], self.off[i + 1]);
+        let mut acc = [0.0; 4];
+        for (&t, c) in self.to[lo..hi].iter().zip(&self.c[lo..hi]) {
+            let wt = w[t as usize];
+            for a in 0..4 {
+                acc[a] += c[a] * wt;
+            }
+        }
+        acc
+    }
+
+    /// `next = γ P̃_πᵀ x` for policy slice `pi` (`S × 4`), the rows of terminal states left out
+    /// (their mass is absorbed); states without mass are skipped.
+    #[inline]
+    fn propagate(&self, live: &[usize], pi: &[f64], gamma: f64, x: &[f64], next: &mut [f64]) {
+        next.fill(0.0);
+        for (i, &s) in live.iter().enumerate() {
+            if x[s] == 0.0 {
+                continue;
+            }
+            let xs = gamma * x[s];
+            let ps = &pi[4 * s..4 * s + 4];
+            let w = [ps[0] * xs, ps[1] * xs, ps[2] * xs, ps[3] * xs];
+            let (lo, hi) = (self.off[i], self.off[i + 1]);
+            for (&t, c) in self.to[lo..hi].iter().zip(&self.c[lo..hi]) {
+                next[t as usize] += (c[0] * w[0] + c[1] * w[1]) + (c[2] * w[2] + c[3] * w[3]);
+            }
+        }
+    }
+}
+
+/// The discounted sweeps' layout: the model's rows padded to one width `K` (the longest row),
+/// laid out `[s][k][a]` so that the four actions of a state are summed side by side, with `Σ_{s'} T[s,a,s'] r(s')` per `(s, a)`
 /// (0 on terminal states). Padding entries have probability 0.
 struct Ell {
     width: usize,
@@ -160,7 +234,7 @@ impl Ell {
     }
 
     /// The four `Q(s, a) = Σ_{s'} T[s,a,s'] (r(s') + γ V(s'))` of state `s`.
-    #[inline]
+    #[inline(always)]
     fn q_row(&self, gamma: f64, v_next: &[f64], s: usize) -> [f64; 4] {
         let base = s * self.width * 4;
         let mut acc = [0.0; 4];
@@ -176,33 +250,88 @@ impl Ell {
     }
 }
 
-/// `(m, e, Σe)` with `m = max_a Q(s,a)` and `e_a = exp(Q(s,a) − m)` (1 for the maximum, no
-/// `exp` spent on it), so that `V = m + ln Σe` and `π_a = e_a / Σe`.
+/// `(m, e, Σe)` with `m = max_a Q(s,a)` and `e_a = exp(Q(s,a) − m)` (exactly 1 for the
+/// maximum), so that `V = m + ln Σe` and `π_a = e_a / Σe`.
 #[inline]
 fn shifted_exp(qa: &[f64; 4]) -> (f64, [f64; 4], f64) {
     let m = qa.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let e = qa.map(|x| if x == m { 1.0 } else { (x - m).exp() });
-    (m, e, e.iter().sum())
-}
-
-/// One soft backup of state `s`: writes `Q(s,·)` and `π(·|s)`, returns `V(s)`.
-#[inline]
-fn backup_state(ell: &Ell, gamma: f64, v_next: &[f64], s: usize, q: &mut [f64], pi: &mut [f64]) -> f64 {
-    let qa = ell.q_row(gamma, v_next, s);
-    let (m, e, z) = shifted_exp(&qa);
-    let inv = 1.0 / z;
-    for a in 0..4 {
-        q[a] = qa[a];
-        pi[a] = e[a] * inv;
-    }
-    m + z.ln()
+    // Written out: `qa.map(..)` is not inlined (a call per element, no vectorisation).
+    let e = [
+        fast::exp_nonpositive(qa[0] - m),
+        fast::exp_nonpositive(qa[1] - m),
+        fast::exp_nonpositive(qa[2] - m),
+        fast::exp_nonpositive(qa[3] - m),
+    ];
+    (m, e, (e[0] + e[1]) + (e[2] + e[3]))
 }
 
 /// `V(s)` of one soft backup, without `Q` or `π`.
 #[inline]
 fn backup_value(ell: &Ell, gamma: f64, v: &[f64], s: usize) -> f64 {
     let (m, _, z) = shifted_exp(&ell.q_row(gamma, v, s));
-    m + z.ln()
+    m + fast::ln(z)
+}
+
+/// Scratch of [`backup_all`]: the live states' rows, compact (`L × 4` and `L`).
+struct Scratch {
+    e: Vec<f64>,
+    m: Vec<f64>,
+    v: Vec<f64>,
+}
+
+impl Scratch {
+    fn new(live: usize) -> Self {
+        Self { e: vec![0.0; 4 * live], m: vec![0.0; live], v: vec![0.0; live] }
+    }
+}
+
+/// One soft backup of every state from `w = r + γ V_next`, in passes over the
+/// live states' rows packed together so that the `exp` and `ln` loops vectorise: `Q` and
+/// `e ← Q − max_a Q`, then `e ← exp e` over all rows, then `V = max + ln Σ_a e` and
+/// `π = e / Σ_a e`. Terminal rows get `Q = 0` (left as they are: the caller's arrays start at 0),
+/// `π = 1/4` and `V = 0` (left as is too).
+#[allow(clippy::too_many_arguments)]
+fn backup_all(
+    rows: &Rows,
+    live: &[usize],
+    terminal: &[usize],
+    w: &[f64],
+    q: &mut [f64],
+    pi: &mut [f64],
+    v: &mut [f64],
+    scratch: &mut Scratch,
+) {
+    let Scratch { e, m, v: vc } = scratch;
+    for (i, ((&s, es), ms)) in live.iter().zip(e.chunks_exact_mut(4)).zip(m.iter_mut()).enumerate() {
+        let qa = rows.q_row(i, w);
+        q[4 * s..4 * s + 4].copy_from_slice(&qa);
+        let mx = f64::max(f64::max(qa[0], qa[1]), f64::max(qa[2], qa[3]));
+        for a in 0..4 {
+            es[a] = qa[a] - mx;
+        }
+        *ms = mx;
+    }
+    for x in e.iter_mut() {
+        *x = fast::exp_nonpositive(*x);
+    }
+    for (es, zs) in e.chunks_exact_mut(4).zip(vc.iter_mut()) {
+        let z = (es[0] + es[1]) + (es[2] + es[3]);
+        let inv = 1.0 / z;
+        for x in es.iter_mut() {
+            *x *= inv;
+        }
+        *zs = z;
+    }
+    for (vs, &ms) in vc.iter_mut().zip(m.iter()) {
+        *vs = ms + fast::ln(*vs);
+    }
+    for ((&s, es), &vs) in live.iter().zip(e.chunks_exact(4)).zip(vc.iter()) {
+        pi[4 * s..4 * s + 4].copy_from_slice(es);
+        v[s] = vs;
+    }
+    for &s in terminal {
+        pi[4 * s..4 * s + 4].fill(0.25);
+    }
 }
 
 /// Soft value iteration for the per-state entry reward `state_reward` (one finite value per
@@ -254,33 +383,29 @@ pub fn soft_value_iteration_from(
         world.check_state_vector("initial values", v0)?;
     }
     let reward = Reward::PerState(state_reward);
-    let ell = Ell::new(world, &reward.entry_rewards(world)?);
+    let r = reward.entry_rewards(world)?;
+    let r: &[f64] = &r;
     let map = world.map();
     let n = world.n_states();
     let gamma = params.gamma;
-    let live: Vec<usize> = (0..n).filter(|&s| !map.is_terminal(s)).collect();
-    let terminal_rows = |q: &mut [f64], pi: &mut [f64]| {
-        for s in (0..n).filter(|&s| map.is_terminal(s)) {
-            q[4 * s..4 * s + 4].fill(0.0);
-            pi[4 * s..4 * s + 4].fill(0.25);
-        }
-    };
+    let (live, terminal): (Vec<usize>, Vec<usize>) = (0..n).partition(|&s| !map.is_terminal(s));
+    let rows = Rows::new(world, &live);
     match params.horizon {
         Some(h) => {
             let mut values = vec![0.0; h * n];
             let mut q = vec![0.0; h * n * 4];
             let mut policy = vec![0.0; h * n * 4];
-            let zero = vec![0.0; n];
+            let mut scratch = Scratch::new(live.len());
+            // w = r + γ V_{t+1}, from V_H = 0.
+            let mut w = r.to_vec();
             for t in (0..h).rev() {
-                let (head, tail) = values.split_at_mut((t + 1) * n);
-                let v_next: &[f64] = if t + 1 == h { &zero } else { &tail[..n] };
-                let v_t = &mut head[t * n..];
+                let v_t = &mut values[t * n..(t + 1) * n];
                 let q_t = &mut q[t * 4 * n..(t + 1) * 4 * n];
                 let pi_t = &mut policy[t * 4 * n..(t + 1) * 4 * n];
-                for &s in &live {
-                    v_t[s] = backup_state(&ell, gamma, v_next, s, &mut q_t[4 * s..], &mut pi_t[4 * s..]);
+                backup_all(&rows, &live, &terminal, &w, q_t, pi_t, v_t, &mut scratch);
+                for ((wt, &rt), &vt) in w.iter_mut().zip(r).zip(v_t.iter()) {
+                    *wt = rt + gamma * vt;
                 }
-                terminal_rows(q_t, pi_t);
             }
             Ok(SoftValueIteration {
                 horizon: Some(h),
@@ -301,6 +426,10 @@ pub fn soft_value_iteration_from(
             }
             let mut q = vec![0.0; n * 4];
             let mut policy = vec![0.0; n * 4];
+            // Gauss–Seidel reads V as it changes: the padded layout (one entry per model entry,
+            // no per-target re-reads) is the faster one on deterministic maps, where the grouped
+            // one would do four times the work.
+            let ell = Ell::new(world, r);
             let factor = if gamma > 0.0 { gamma / (1.0 - gamma) } else { 0.0 };
             let mut iterations = 0;
             let mut residual = f64::INFINITY;
@@ -319,11 +448,12 @@ pub fn soft_value_iteration_from(
             if residual.is_nan() || residual * factor >= params.tol {
                 return Err(Error::NotConverged { iterations, residual, tol: params.tol });
             }
-            // Q and π from the final V.
-            for &s in &live {
-                backup_state(&ell, gamma, &v, s, &mut q[4 * s..], &mut policy[4 * s..]);
-            }
-            terminal_rows(&mut q, &mut policy);
+            // Q and π from the final V (the backup's own V, within the tolerance of it, is
+            // dropped).
+            let mut scratch = Scratch::new(live.len());
+            let mut v_last = vec![0.0; n];
+            let w: Vec<f64> = r.iter().zip(&v).map(|(&rt, &vt)| rt + gamma * vt).collect();
+            backup_all(&rows, &live, &terminal, &w, &mut q, &mut policy, &mut v_last, &mut scratch);
             Ok(SoftValueIteration { horizon: None, n_states: n, values: v, q, policy, iterations, residual })
         }
     }
@@ -347,6 +477,19 @@ fn check_stochastic(policy: &[f64], n: usize, horizon: Option<usize>) -> Result<
             why: "give action probabilities per state (and per time step with a horizon)",
         });
     };
+    // A branch-free pass first (every entry ≥ 0 rules out NaN and −∞, a sum within 1e-9 of 1
+    // rules out +∞); the row at fault is looked for only when it fails.
+    let ok = policy.chunks_exact(4).fold(true, |ok, row| {
+        let sum: f64 = row.iter().sum();
+        ok & (row[0] >= 0.0)
+            & (row[1] >= 0.0)
+            & (row[2] >= 0.0)
+            & (row[3] >= 0.0)
+            & ((sum - 1.0).abs() <= 1e-9)
+    });
+    if ok {
+        return Ok(slices);
+    }
     for (i, row) in policy.chunks_exact(4).enumerate() {
         let sum: f64 = row.iter().sum();
         if row.iter().any(|x| !x.is_finite() || *x < 0.0) || (sum - 1.0).abs() > 1e-9 {
@@ -358,62 +501,6 @@ fn check_stochastic(policy: &[f64], n: usize, horizon: Option<usize>) -> Result<
         }
     }
     Ok(slices)
-}
-
-/// The model's entries from non-terminal states, grouped by target: entry `e` of target `t`
-/// (`off[t] ≤ e < off[t + 1]`) comes from row `row[e] = 4s + a` with probability `p[e]`.
-struct Incoming {
-    off: Vec<usize>,
-    row: Vec<u32>,
-    p: Vec<f64>,
-}
-
-impl Incoming {
-    fn new(world: &GridWorld, live: &[usize]) -> Self {
-        let (model, n) = (world.model(), world.n_states());
-        let mut count = vec![0usize; n + 1];
-        for &s in live {
-            for a in 0..4 {
-                for &t in model.row(s, a).0 {
-                    count[t as usize + 1] += 1;
-                }
-            }
-        }
-        for t in 0..n {
-            count[t + 1] += count[t];
-        }
-        let off = count.clone();
-        let total = off[n];
-        let (mut row, mut p) = (vec![0u32; total], vec![0.0; total]);
-        for &s in live {
-            for a in 0..4 {
-                let (to, prob) = model.row(s, a);
-                for (&t, &pt) in to.iter().zip(prob) {
-                    let slot = &mut count[t as usize];
-                    row[*slot] = (4 * s + a) as u32;
-                    p[*slot] = pt;
-                    *slot += 1;
-                }
-            }
-        }
-        Self { off, row, p }
-    }
-
-    /// `next = γ P̃_πᵀ x` for policy slice `pi` (`S × 4`), the rows of terminal states left out
-    /// (their mass is absorbed); `y` is scratch of length `4S`.
-    #[inline]
-    fn propagate(&self, live: &[usize], pi: &[f64], gamma: f64, x: &[f64], y: &mut [f64], next: &mut [f64]) {
-        for &s in live {
-            let xs = gamma * x[s];
-            for a in 0..4 {
-                y[4 * s + a] = pi[4 * s + a] * xs;
-            }
-        }
-        for (t, out) in next.iter_mut().enumerate() {
-            let (lo, hi) = (self.off[t], self.off[t + 1]);
-            *out = self.row[lo..hi].iter().zip(&self.p[lo..hi]).map(|(&r, &p)| y[r as usize] * p).sum();
-        }
-    }
 }
 
 /// The state occupancy `D(s) = Σ_t γ^t P(s_t = s)` of a stochastic `policy` from the start
@@ -448,11 +535,10 @@ pub fn state_occupancy(
     let slices = check_stochastic(policy, n, horizon)?;
     let map = world.map();
     let live: Vec<usize> = (0..n).filter(|&s| !map.is_terminal(s)).collect();
-    let incoming = Incoming::new(world, &live);
+    let rows = Rows::new(world, &live);
     let mut d = vec![0.0; n];
     let mut x = vec![0.0; n];
     let mut next = vec![0.0; n];
-    let mut y = vec![0.0; 4 * n];
     x[map.start()] = 1.0;
     match horizon {
         Some(h) => {
@@ -463,7 +549,7 @@ pub fn state_occupancy(
                 }
                 let slice = if slices == 1 { 0 } else { t };
                 let pi = &policy[slice * 4 * n..(slice + 1) * 4 * n];
-                incoming.propagate(&live, pi, gamma, &x, &mut y, &mut next);
+                rows.propagate(&live, pi, gamma, &x, &mut next);
                 std::mem::swap(&mut x, &mut next);
             }
             Ok(d)
@@ -479,11 +565,198 @@ pub fn state_occupancy(
                 if mass * factor < OCCUPANCY_TOL {
                     return Ok(d);
                 }
-                incoming.propagate(&live, policy, gamma, &x, &mut y, &mut next);
+                rows.propagate(&live, policy, gamma, &x, &mut next);
                 std::mem::swap(&mut x, &mut next);
             }
             let left: f64 = x.iter().sum();
             Err(Error::NotConverged { iterations: MAX_TERMS, residual: left, tol: OCCUPANCY_TOL })
+        }
+    }
+}
+
+/// `exp` and `ln` of the soft backup: written out (no libm call) so that the backup's loops over
+/// a step's rows vectorise; as accurate as libm's to about an ulp (checked in the tests below).
+mod fast {
+    /// `1.5 · 2⁵²`: adding it to an `f64` of magnitude below `2⁵¹` rounds to the nearest integer,
+    /// which then sits in the low bits of the sum's representation.
+    const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+    /// `ln 2` split in two (fdlibm's): `k · LN2_HI` is exact for the `|k| < 2¹¹` that occur here.
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+
+    /// The bits of `2^(j/64)`, `j = 0 … 63`, each correctly rounded (computed with 50 digits).
+    const EXP2_64THS: [u64; 64] = [
+        0x3ff0000000000000,
+        0x3ff02c9a3e778061,
+        0x3ff059b0d3158574,
+        0x3ff0874518759bc8,
+        0x3ff0b5586cf9890f,
+        0x3ff0e3ec32d3d1a2,
+        0x3ff11301d0125b51,
+        0x3ff1429aaea92de0,
+        0x3ff172b83c7d517b,
+        0x3ff1a35beb6fcb75,
+        0x3ff1d4873168b9aa,
+        0x3ff2063b88628cd6,
+        0x3ff2387a6e756238,
+        0x3ff26b4565e27cdd,
+        0x3ff29e9df51fdee1,
+        0x3ff2d285a6e4030b,
+        0x3ff306fe0a31b715,
+        0x3ff33c08b26416ff,
+        0x3ff371a7373aa9cb,
+        0x3ff3a7db34e59ff7,
+        0x3ff3dea64c123422,
+        0x3ff4160a21f72e2a,
+        0x3ff44e086061892d,
+        0x3ff486a2b5c13cd0,
+        0x3ff4bfdad5362a27,
+        0x3ff4f9b2769d2ca7,
+        0x3ff5342b569d4f82,
+        0x3ff56f4736b527da,
+        0x3ff5ab07dd485429,
+        0x3ff5e76f15ad2148,
+        0x3ff6247eb03a5585,
+        0x3ff6623882552225,
+        0x3ff6a09e667f3bcd,
+        0x3ff6dfb23c651a2f,
+        0x3ff71f75e8ec5f74,
+        0x3ff75feb564267c9,
+        0x3ff7a11473eb0187,
+        0x3ff7e2f336cf4e62,
+        0x3ff82589994cce13,
+        0x3ff868d99b4492ed,
+        0x3ff8ace5422aa0db,
+        0x3ff8f1ae99157736,
+        0x3ff93737b0cdc5e5,
+        0x3ff97d829fde4e50,
+        0x3ff9c49182a3f090,
+        0x3ffa0c667b5de565,
+        0x3ffa5503b23e255d,
+        0x3ffa9e6b5579fdbf,
+        0x3ffae89f995ad3ad,
+        0x3ffb33a2b84f15fb,
+        0x3ffb7f76f2fb5e47,
+        0x3ffbcc1e904bc1d2,
+        0x3ffc199bdd85529c,
+        0x3ffc67f12e57d14b,
+        0x3ffcb720dcef9069,
+        0x3ffd072d4a07897c,
+        0x3ffd5818dcfba487,
+        0x3ffda9e603db3285,
+        0x3ffdfc97337b9b5f,
+        0x3ffe502ee78b3ff6,
+        0x3ffea4afa2a490da,
+        0x3ffefa1bee615a27,
+        0x3fff50765b6e4540,
+        0x3fffa7c1819e90d8,
+    ];
+
+    /// `eˣ` for `x ≤ 0` to within 1 ulp (2 in the subnormal range), branch-free so that a loop
+    /// of it vectorises: `x = (64m + j) ln2/64 + r` with `|r| ≤ ln2/128`, `eˣ = 2^m 2^(j/64) eʳ`,
+    /// `2^(j/64)` from a table and `eʳ − 1` by its Taylor polynomial of degree 5 (truncation
+    /// below 2⁻⁵⁴ relative). Results that would be subnormal are formed `2⁵¹²` higher and scaled
+    /// back by one multiplication (one rounding); below −746 it is 0; NaN stays NaN. The domain
+    /// `x ≤ 0` is all the soft backup needs (`Q − max Q`). Checked against `f64::exp` in this
+    /// module's tests.
+    #[inline(always)]
+    pub(crate) fn exp_nonpositive(x: f64) -> f64 {
+        debug_assert!(x <= 0.0 || x.is_nan(), "exp_nonpositive({x})");
+        // Comparisons (not f64::max/min) keep a NaN.
+        let x = if x < -746.0 { -746.0 } else { x };
+        let tiny = x < -700.0;
+        let t = x * (64.0 * std::f64::consts::LOG2_E) + ROUND_MAGIC;
+        let kf = t - ROUND_MAGIC;
+        let r = (x - kf * (LN2_HI / 64.0)) - kf * (LN2_LO / 64.0);
+        let k = (t.to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
+        let j = (k & 63) as usize;
+        // 2^m 2^(j/64) by adding m = (k − j)/64 to the exponent field ((k − j) << 46 is m << 52),
+        // 512 more for a result in the subnormal range.
+        let lift = if tiny { 512i64 << 52 } else { 0 };
+        let m = (k - j as i64).wrapping_shl(46).wrapping_add(lift);
+        let scale = f64::from_bits((EXP2_64THS[j] as i64).wrapping_add(m) as u64);
+        let r2 = r * r;
+        let p = r + r2 * ((0.5 + r * (1.0 / 6.0)) + r2 * (1.0 / 24.0 + r * (1.0 / 120.0)));
+        (scale + scale * p) * if tiny { f64::from_bits((1023 - 512) << 52) } else { 1.0 }
+    }
+
+    /// `ln z` for a positive normal `z` to within about 1 ulp, branch-free (fdlibm's scheme
+    /// with the series in place of its minimax polynomial): `z = 2ᵏ (1 + f)` with
+    /// `1 + f ∈ [√½, √2)`, `s = f/(2 + f)`, `ln(1 + f) = 2 atanh s = f − f²/2 + s (f²/2 + R)`,
+    /// `R = Σ_{j≥1} 2 s²ʲ/(2j + 1)` to `s¹⁸` (`|s| ≤ 0.1716`, truncation below 2⁻⁵⁵ relative);
+    /// `f` is exact, so the error is that of the small corrections. NaN stays NaN; zero,
+    /// negative, subnormal or infinite `z` are outside its domain (the soft backup only takes the
+    /// log of a sum in `[1, 4]`).
+    #[inline(always)]
+    pub(crate) fn ln(z: f64) -> f64 {
+        const MANTISSA: u64 = (1 << 52) - 1;
+        let bits = z.to_bits();
+        // The unbiased exponent as an f64 without an integer conversion (which would not
+        // vectorise): 2⁵² + e read from the bits, then 2⁵² + 1023 taken off.
+        let mut k = f64::from_bits(0x4330_0000_0000_0000 | ((bits >> 52) & 0x7ff))
+            - (4_503_599_627_370_496.0 + 1023.0);
+        let mut m = f64::from_bits((bits & MANTISSA) | 1.0f64.to_bits());
+        let big = m > std::f64::consts::SQRT_2;
+        m = if big { m * 0.5 } else { m };
+        k += if big { 1.0 } else { 0.0 };
+        let f = m - 1.0;
+        let s = f / (2.0 + f);
+        let s2 = s * s;
+        let mut r = 2.0 / 19.0;
+        for c in [2.0 / 17.0, 2.0 / 15.0, 2.0 / 13.0, 2.0 / 11.0, 2.0 / 9.0, 2.0 / 7.0, 2.0 / 5.0, 2.0 / 3.0]
+        {
+            r = r * s2 + c;
+        }
+        r *= s2;
+        let hfsq = 0.5 * f * f;
+        // `z − z` carries a NaN along (0 otherwise).
+        #[allow(clippy::eq_op)]
+        let nan_carry = z - z;
+        (k * LN2_HI - ((hfsq - (s * (hfsq + r) + k * LN2_LO)) - f)) + nan_carry
+    }
+
+    #[cfg(test)]
+    mod tests {
+        /// Distance in units in the last place.
+        fn ulps(a: f64, b: f64) -> u64 {
+            (a.to_bits() as i64).abs_diff(b.to_bits() as i64)
+        }
+
+        #[test]
+        fn exp_of_nonpositive_arguments_is_within_an_ulp_of_libm() {
+            for i in 0..=2_000_000 {
+                let x = -746.0 * f64::from(i) / 2e6;
+                let (got, want) = (super::exp_nonpositive(x), x.exp());
+                let d = ulps(got, want);
+                // One more in the subnormals, where the last scaling rounds once more.
+                let tol = if want < f64::MIN_POSITIVE { 2 } else { 1 };
+                assert!(d <= tol, "exp({x:e}) = {got:e}, libm {want:e} ({d} ulps)");
+            }
+            for x in [0.0, -0.0, -1e-300, -1e-17, -0.5, -0.34657359, -700.0, -708.3964185322641, -745.1] {
+                assert!(ulps(super::exp_nonpositive(x), x.exp()) <= 1, "exp({x:e})");
+            }
+            assert_eq!(super::exp_nonpositive(0.0), 1.0);
+            assert_eq!(super::exp_nonpositive(-750.0), 0.0);
+            assert_eq!(super::exp_nonpositive(f64::NEG_INFINITY), 0.0);
+            assert!(super::exp_nonpositive(f64::NAN).is_nan());
+        }
+
+        #[test]
+        fn ln_is_within_an_ulp_of_libm() {
+            for i in 0..=2_000_000 {
+                let z = 1.0 + 3.0 * f64::from(i) / 2e6;
+                let (got, want) = (super::ln(z), z.ln());
+                assert!(ulps(got, want) <= 1, "ln({z}) = {got:e}, libm {want:e}");
+            }
+            for z in [1.0, 1.0 + f64::EPSILON, 2.0, 4.0, std::f64::consts::SQRT_2, 1e-300, 1e300, 0.3] {
+                let (got, want) = (super::ln(z), z.ln());
+                assert!(
+                    ulps(got, want) <= 1 || (got - want).abs() < 1e-300,
+                    "ln({z}) = {got:e}, libm {want:e}"
+                );
+            }
+            assert_eq!(super::ln(1.0), 0.0);
+            assert!(super::ln(f64::NAN).is_nan());
         }
     }
 }
