@@ -110,7 +110,8 @@ def test_bad_input_raises_typed_errors() -> None:
     with pytest.raises(eirl.InvalidInputError, match="gamma"):
         eirl.value_iteration(world, gamma=1.5)
     with pytest.raises(eirl.PlanningError, match="did not converge"):
-        eirl.value_iteration(world, gamma=0.999, max_iter=2)
+        # (the deterministic 4x4 is solved exactly in two value-ordered sweeps: use a windy 8x8)
+        eirl.value_iteration(eirl.GridWorld(eirl.GridMap.builtin("8x8"), wind=0.1), gamma=0.999, max_iter=2)
     with pytest.raises(eirl.GridWorldError, match="state_reward"):
         eirl.value_iteration(world, state_reward=np.zeros(3))
     with pytest.raises(ValueError, match="alpha"):
