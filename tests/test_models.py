@@ -22,11 +22,8 @@ def pct(row: dict, key: str = "accuracy_mean") -> str:
 @pytest.mark.parametrize("run", RUNS, ids=[p.name for p in RUNS])
 def test_cv_table_is_the_rendering_of_metrics(run: Path) -> None:
     metrics = json.loads((run / "metrics.json").read_text())
-    table = (run / "cv_table.md").read_text()
-    rows = [line for line in _table_md(metrics["cv"], metrics["task"]).splitlines() if line.startswith("| ")]
-    assert len(rows) == len(metrics["rates"]) + 2  # the header, dense, each rate
-    for row in rows:
-        assert row in table, row
+    # Written by the code only: exactly train-decoder's rendering of the run's own metrics.
+    assert (run / "cv_table.md").read_text() == _table_md(metrics["cv"], metrics["task"])
     assert (run / "accuracy_vs_pruning.png").is_file()
 
 

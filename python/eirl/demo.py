@@ -56,7 +56,7 @@ from .results import (
     Spread,
 )
 
-#: Embedded defaults of the demo (method.md §8 and §10; the paper's protocol).
+#: Embedded defaults of the demo (docs/method.md §8 and §10; the paper's protocol).
 DEFAULTS: dict[str, Any] = {
     "map": "8x8",
     "operators": 5,
@@ -339,7 +339,7 @@ def qualify(
 ) -> tuple[eirl.Demonstrations, dict[str, Any], eirl.GridWorld]:
     """The expert set, the rule that chose it, and the world to learn on.
 
-    The qualified trajectories (goal, no wind push, shortest length, method.md §8) when at least
+    The qualified trajectories (goal, no wind push, shortest length, docs/method.md §8) when at least
     ``min_qualified`` qualify. A noisy channel rarely gives a shortest path, so then the length
     rule is relaxed to the shortest observed — the ``min_qualified`` shortest trajectories (and
     any as short as the last of them) — among, in turn: the trajectories that reached the goal

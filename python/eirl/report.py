@@ -28,7 +28,7 @@ from .results import MethodResult, Results
 from .stages import write_atomic
 
 Block = tuple[Any, ...]
-#: The comparison's wind levels shown in Table 3 (method.md §10).
+#: The comparison's wind levels shown in Table 3 (docs/method.md §10).
 TABLE_WINDS = ("0.1", "0.2", "0.3")
 
 
@@ -190,7 +190,7 @@ def claims(results: Results) -> list[str]:
 
 
 def context_claims(results: Results) -> list[str]:
-    """What the demonstrated-map result does and does not show (method.md §11), from the run."""
+    """What the demonstrated-map result does and does not show (docs/method.md §11), from the run."""
     ctx = results.get("context")
     if not ctx:
         return []

@@ -15,7 +15,7 @@ The top level, :class:`Results`::
     apprenticeship [, mce, irl_comparison] the learned reward(s)
     methods                                per method: label, policy, greedy path, figures under
                                            wind, risk reduction against Q-learning (MethodResult)
-    risk_neutral_control, context          the controls of method.md §11
+    risk_neutral_control, context          the controls of docs/method.md §11
     headline                               the key of the method the report leads with
     decoder_cv                             the decoder's cross-validation table, or None
     rollouts, seconds_pipeline, figures    the sample rollout files, timing, figures drawn
@@ -53,7 +53,7 @@ class Greedy(TypedDict):
     path: list[int]
     steps: int
     reached_goal: bool
-    #: Path risk R (method.md §7) and R per occupied cell.
+    #: Path risk R (docs/method.md §7) and R per occupied cell.
     risk: float
     risk_per_cell: float
 
@@ -239,7 +239,7 @@ class Spread(TypedDict):
 
 
 class Context(TypedDict):
-    """What tie-breaking alone does on the map (method.md §11)."""
+    """What tie-breaking alone does on the map (docs/method.md §11)."""
 
     shortest_paths: int
     astar_orders: Spread

@@ -7,7 +7,7 @@ subcommands on the user's own inputs.
 - ``eirl plan [--map MAP] --method astar|shaped|eirl [--weights weights.json] [--demos DEMOS]
   [--lam L] [--out policy.json]``: a policy and its greedy path.
 - ``eirl evaluate [--map MAP] (--policy policy.json | --method ...) [--winds 0,0.1,0.2,0.3]
-  [--rollouts N]``: the table of method.md §10 for one policy.
+  [--rollouts N]``: the table of docs/method.md §10 for one policy.
 
 A map is a built-in name (``8x8``, ``4x4``), ``random:SIZE:P:SEED``, or a file of ``S F H G``
 rows. Every output is written atomically (a temporary file or folder, then a rename). Bad input
@@ -33,13 +33,13 @@ import eirl
 
 from .results import ApprenticeshipRecord, Exact, Greedy, MceRecord, MonteCarlo, PolicyEvaluation, WindEntry
 
-#: The paper's shaped reward schedule (goal, hole, frozen), method.md §10.
+#: The paper's shaped reward schedule (goal, hole, frozen), docs/method.md §10.
 SHAPED = (100.0, -10.0, -1.0)
-#: Wind levels of the comparison (method.md §10; 0 is the wind-free check).
+#: Wind levels of the comparison (docs/method.md §10; 0 is the wind-free check).
 WINDS = (0.0, 0.1, 0.2, 0.3)
-#: Names of the default features, in the order of ``eirl.default_features`` (method.md §9).
+#: Names of the default features, in the order of ``eirl.default_features`` (docs/method.md §9).
 FEATURE_NAMES = ("level 0", "level 1", "level >= 2", "hole", "goal", "distance to goal")
-#: Q-learning defaults of method.md §10: α, γ, ε from 1.0 decaying exponentially to 0.01.
+#: Q-learning defaults of docs/method.md §10: α, γ, ε from 1.0 decaying exponentially to 0.01.
 Q_DEFAULTS: dict[str, Any] = {
     "episodes": 60_000,
     "alpha": 0.1,
@@ -245,7 +245,7 @@ def add_out_args(p: argparse.ArgumentParser, default: str | None, what: str = "o
 
 
 def q_settings(episodes: int | None = None, seed: int = 0) -> dict[str, Any]:
-    """The Q-learning settings of method.md §10, with ``episodes`` and ``seed``."""
+    """The Q-learning settings of docs/method.md §10, with ``episodes`` and ``seed``."""
     s = dict(Q_DEFAULTS, seed=seed)
     if episodes is not None:
         s["episodes"] = episodes
@@ -258,7 +258,7 @@ def plan_astar(grid: eirl.GridMap) -> np.ndarray:
 
 
 def plan_shaped(grid: eirl.GridMap, settings: dict[str, Any]) -> np.ndarray:
-    """Q-learning on the shaped schedule (100, −10, −1) (baseline 1 of method.md §10)."""
+    """Q-learning on the shaped schedule (100, −10, −1) (baseline 1 of docs/method.md §10)."""
     world = eirl.GridWorld(grid, reward=SHAPED)
     return np.asarray(eirl.q_learning(world, **settings).policy(), dtype=np.int64)
 

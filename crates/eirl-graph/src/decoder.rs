@@ -14,7 +14,7 @@ use crate::linear::Linear;
 use crate::model_file::{DecoderInfo, ModelFile, Scaling};
 use crate::wnfg::check_finite;
 
-/// (in channels, out channels, kernel) of the four convolution blocks (method.md §3).
+/// (in channels, out channels, kernel) of the four convolution blocks (docs/method.md §3).
 pub const CONV_BLOCKS: [(usize, usize, usize); 4] = [(1, 8, 3), (8, 16, 3), (16, 32, 9), (32, 32, 9)];
 /// Width of the hidden linear layer.
 pub const HIDDEN: usize = 64;

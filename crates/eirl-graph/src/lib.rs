@@ -1,6 +1,6 @@
 //! # eirl-graph — WNFG graphs and the sparse SSGCNet decoder
 //!
-//! The EEG side of EIRL (method.md §1–§5), with no RL and no Python.
+//! The EEG side of EIRL (docs/method.md §1–§5), with no RL and no Python.
 //!
 //! **The graph.** For a window x ∈ ℝᴺ (N = 256 samples of Bonn EEG, or its magnitude spectrum
 //! |FFT(x)| in the frequency domain) and a neighbourhood field n (default 10), the weighted

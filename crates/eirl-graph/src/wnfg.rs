@@ -1,4 +1,4 @@
-//! The WNFG (weighted neighbourhood-field graph) of one window, as a CSR matrix (method.md §2).
+//! The WNFG (weighted neighbourhood-field graph) of one window, as a CSR matrix (docs/method.md §2).
 
 use crate::domain::{Domain, Spectrum};
 use crate::error::{Error, Result};

@@ -1,4 +1,4 @@
-//! The WNFG and the fused graph convolution against their definitions (method.md §2–§3).
+//! The WNFG and the fused graph convolution against their definitions (docs/method.md §2–§3).
 
 use eirl_graph::{Domain, Error, graph_conv, spectrum, wnfg};
 use proptest::prelude::*;

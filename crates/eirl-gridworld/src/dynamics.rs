@@ -3,7 +3,7 @@
 use crate::error::{Error, Result};
 use crate::map::{GridMap, Tile};
 
-/// How a move turns into a next cell (method.md §6).
+/// How a move turns into a next cell (docs/method.md §6).
 ///
 /// Slip (Gymnasium semantics): the intended move with probability `success_rate`, each
 /// perpendicular move with `(1 - success_rate) / 2`, never backwards. Wind: after the move, unless

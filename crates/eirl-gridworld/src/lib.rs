@@ -3,7 +3,7 @@
 //! A map is a `rows × cols` grid of tiles `S F H G`; state `s = row·cols + col`; actions
 //! `0 LEFT, 1 DOWN, 2 RIGHT, 3 UP` (Gymnasium's order). A move into the border stays put.
 //!
-//! **Dynamics** (method.md §6). With slip, the intended move happens with probability `q`
+//! **Dynamics** (docs/method.md §6). With slip, the intended move happens with probability `q`
 //! (`success_rate`) and each perpendicular move with `(1 − q)/2`. Then, unless the agent is on a
 //! hole or goal, wind pushes it with probability `p_w` one cell in a uniformly chosen direction.
 //! The exact model
@@ -24,7 +24,7 @@
 //! **Reward** for the tile entered, `(goal, hole, frozen)`: Gymnasium's default `(1, 0, 0)` or
 //! the paper's shaped `(100, −10, −1)` ([`RewardSchedule::SHAPED`]).
 //!
-//! **Risk** (method.md §7): level `ℓ(s)` = number of 4-neighbours that are holes; value `2ℓ(s)`;
+//! **Risk** (docs/method.md §7): level `ℓ(s)` = number of 4-neighbours that are holes; value `2ℓ(s)`;
 //! path risk `R = Σ_t 2ℓ(s_t)` over every occupied cell.
 //!
 //! # Examples

@@ -62,7 +62,7 @@ fn cdf_index(prob: &[f64], u: f64) -> usize {
     i
 }
 
-/// The moves action `a` makes under `dynamics`' slip (method.md §6), as `(direction,
+/// The moves action `a` makes under `dynamics`' slip (docs/method.md §6), as `(direction,
 /// probability)`: without slip the intended move with probability 1 (and two empty entries);
 /// with slip the moves `(a − 1) mod 4` with `(1 − q)/2`, `a` itself with `q` and `(a + 1) mod 4`
 /// with `(1 − q)/2` (Gymnasium's order: the two perpendicular moves). Entries of probability 0 are

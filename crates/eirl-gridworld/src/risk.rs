@@ -1,4 +1,4 @@
-//! Path risk (method.md §7, the paper's §5.5).
+//! Path risk (docs/method.md §7, the paper's §5.5).
 //!
 //! The risk level of a cell is the number of its 4-neighbours that are holes; its risk value is
 //! twice that. A path's risk `R` is the sum of risk values over every cell it occupies, start and

@@ -18,7 +18,7 @@ fn moved(rows: usize, cols: usize, s: usize, a: usize) -> usize {
     }
 }
 
-/// The dense `S × 4 × S` model built straight from method.md §6: slip over the three moves
+/// The dense `S × 4 × S` model built straight from docs/method.md §6: slip over the three moves
 /// `a−1, a, a+1` (mod 4), then wind from a non-terminal cell, accumulating duplicates.
 fn reference_dense(map: &GridMap, d: &Dynamics) -> Vec<f64> {
     let (rows, cols, n) = (map.rows(), map.cols(), map.n_states());

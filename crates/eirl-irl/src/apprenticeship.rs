@@ -1,4 +1,4 @@
-//! Apprenticeship learning via inverse reinforcement learning (Abbeel & Ng 2004), method.md §9.
+//! Apprenticeship learning via inverse reinforcement learning (Abbeel & Ng 2004), docs/method.md §9.
 //!
 //! Start from `π_0`, optimal for a seeded random `w_0` on the unit sphere. Then, at iteration
 //! `i = 1, 2, …`:
@@ -61,7 +61,7 @@ pub enum InnerSolver {
 
 impl InnerSolver {
     /// The inner Q-learning solver of `episodes` episodes, seeded: [`QParams::default`]'s
-    /// α = 0.1 and fixed ε = 0.1 (the exploration rate of method.md §10's Q-learning; `γ` is
+    /// α = 0.1 and fixed ε = 0.1 (the exploration rate of docs/method.md §10's Q-learning; `γ` is
     /// the apprenticeship's).
     pub fn q_learning(episodes: usize, seed: u64) -> Self {
         Self::QLearning(QParams { episodes, seed, ..QParams::default() })
@@ -71,9 +71,9 @@ impl InnerSolver {
 /// Hyperparameters of [`apprenticeship`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ApprenticeshipParams {
-    /// Max-margin or projection. Default max-margin (method.md §9).
+    /// Max-margin or projection. Default max-margin (docs/method.md §9).
     pub method: Method,
-    /// Discount `γ` of μ and of the inner solver. Default 0.9 (method.md §10).
+    /// Discount `γ` of μ and of the inner solver. Default 0.9 (docs/method.md §10).
     pub gamma: f64,
     /// Stop when `t ≤ ε`. Default `1e-3` (our choice, the Python default).
     pub epsilon: f64,

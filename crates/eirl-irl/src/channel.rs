@@ -1,4 +1,4 @@
-//! Command channels (method.md §8): how an operator's intended action becomes the executed one.
+//! Command channels (docs/method.md §8): how an operator's intended action becomes the executed one.
 //!
 //! The trait is object-safe and knows nothing of EEG. With the cargo feature `decoder`,
 //! [`decoder`] implements it with real EEG windows or recordings through the real decoder

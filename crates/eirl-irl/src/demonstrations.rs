@@ -1,4 +1,4 @@
-//! Expert demonstrations (method.md §8): trajectories of `(s, a, s')` with their metadata,
+//! Expert demonstrations (docs/method.md §8): trajectories of `(s, a, s')` with their metadata,
 //! validated against a map and its dynamics.
 
 use crate::error::{Error, Result};

@@ -1,4 +1,4 @@
-//! Feature expectations `μ(π) = E[Σ_t γ^t φ(s_t)]` (method.md §9): exact, Monte-Carlo and
+//! Feature expectations `μ(π) = E[Σ_t γ^t φ(s_t)]` (docs/method.md §9): exact, Monte-Carlo and
 //! empirical.
 //!
 //! `t = 0` is the start state; a terminal state (hole or goal) is counted once and then its mass

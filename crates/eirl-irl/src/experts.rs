@@ -1,4 +1,4 @@
-//! The expert set of a demonstration run: qualification (method.md §8) and the ladder that relaxes
+//! The expert set of a demonstration run: qualification (docs/method.md §8) and the ladder that relaxes
 //! it when a noisy command channel leaves too few qualified trajectories.
 
 use crate::demonstrations::Demonstrations;
@@ -10,7 +10,7 @@ use eirl_gridworld::{Dynamics, GridWorld};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ExpertRule {
-    /// Reached the goal, no wind push, shortest length (method.md §8).
+    /// Reached the goal, no wind push, shortest length (docs/method.md §8).
     Strict,
     /// Reached the goal with no wind push; the shortest observed.
     RelaxedCalm,

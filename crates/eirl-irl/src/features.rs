@@ -1,4 +1,4 @@
-//! State features `φ(s) ∈ R^k` (method.md §9): the default six, one-hot, or a user matrix.
+//! State features `φ(s) ∈ R^k` (docs/method.md §9): the default six, one-hot, or a user matrix.
 
 use crate::error::{Error, Result};
 use eirl_gridworld::{GridMap, Tile, limits};

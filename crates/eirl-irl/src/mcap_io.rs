@@ -1,4 +1,4 @@
-//! Demonstration sets as MCAP files (method.md §8): one channel `/eirl/episode` of episode
+//! Demonstration sets as MCAP files (docs/method.md §8): one channel `/eirl/episode` of episode
 //! metadata and one channel `/eirl/step` of step messages, both JSON with a JSON Schema, in
 //! zstd-compressed chunks with CRCs — readable by Foxglove and the Python `mcap` package.
 //!

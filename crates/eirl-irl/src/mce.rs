@@ -31,7 +31,7 @@ pub const MCE_MAX_WEIGHT: f64 = 1e9;
 /// Hyperparameters of [`mce_irl`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MceParams {
-    /// Discount `γ`: `[0, 1)` discounted, `[0, 1]` with a horizon. Default 0.9 (method.md §10).
+    /// Discount `γ`: `[0, 1)` discounted, `[0, 1]` with a horizon. Default 0.9 (docs/method.md §10).
     pub gamma: f64,
     /// `None`: discounted, infinite horizon; `Some(H)`: finite horizon `H ≥ 1` (every
     /// demonstration must have at most `H` steps). Default `None`.

@@ -1,4 +1,4 @@
-//! Simulated operators and the paper's trial protocol (method.md §8).
+//! Simulated operators and the paper's trial protocol (docs/method.md §8).
 //!
 //! An operator is Boltzmann-rational with temperature `τ` on a risk-averse reward known to the
 //! simulator, `r(s') = goal` on a goal, `hole` on a hole, else `step − risk_per_level · ℓ(s')`
@@ -59,7 +59,7 @@ pub struct OperatorModel {
     pub reward: OperatorReward,
     /// Boltzmann temperature `τ ≥ 0`. Default 0.05 (our choice: nearly greedy).
     pub temperature: f64,
-    /// Planning discount. Default 0.9 (method.md §10).
+    /// Planning discount. Default 0.9 (docs/method.md §10).
     pub gamma: f64,
 }
 
@@ -303,7 +303,7 @@ pub fn simulate_operators(
 }
 
 impl Trajectory {
-    /// Qualification (method.md §8): reached a goal, no wind push on the way, and as many steps
+    /// Qualification (docs/method.md §8): reached a goal, no wind push on the way, and as many steps
     /// as the shortest path (`shortest`, e.g. from [`eirl_rl::bfs_distance`]).
     pub fn qualifies(&self, map: &GridMap, shortest: usize) -> bool {
         self.reached_goal(map) && !self.wind_pushed() && self.steps.len() == shortest

@@ -1,4 +1,4 @@
-//! The EIRL planner (method.md §10): Q-learning on `R_IRL(s') = wᵀφ(s')` with expert
+//! The EIRL planner (docs/method.md §10): Q-learning on `R_IRL(s') = wᵀφ(s')` with expert
 //! dependency `λ` — at each step, with probability `λ`, the experts' most frequent action at the
 //! current state (where they visited it), otherwise eirl-rl's ε-greedy.
 

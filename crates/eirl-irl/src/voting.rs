@@ -1,4 +1,4 @@
-//! Majority-vote commands (method.md §8, issue 5): each command is decided from several
+//! Majority-vote commands (docs/method.md §8, issue 5): each command is decided from several
 //! independently drawn decoded windows of the intended class, as BCIs accumulate evidence over
 //! repetitions.
 //!

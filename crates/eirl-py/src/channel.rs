@@ -1,7 +1,7 @@
 //! Bindings of `eirl_irl::channel::decoder`: `eirl.DecoderChannel` (the command channel through
 //! the real EEG decoder, over a pool of windows or of whole recordings) and `eirl.VoteAccuracy`.
 //!
-//! The science is in the core crate (method.md §8, issue 12): the picks, the votes, the cache and
+//! The science is in the core crate (docs/method.md §8, issue 12): the picks, the votes, the cache and
 //! the exact accuracy. Here: the numpy conversions and the error classes. Windows cross as float32
 //! `n × N`, recordings as a float32 `R × L` array or a list of 1-D arrays, labels and ids as
 //! int64.

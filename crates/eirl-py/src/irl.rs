@@ -31,7 +31,7 @@ fn matrix<'py>(
     Array2::from_shape_vec((rows, cols), data).map(|a| a.into_pyarray(py)).map_err(invalid)
 }
 
-/// Features from an optional `S × k` array (default: the six of method.md §9).
+/// Features from an optional `S × k` array (default: the six of docs/method.md §9).
 pub(crate) fn features_from(
     world: &eirl_gridworld::GridWorld,
     features: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
@@ -323,7 +323,7 @@ fn simulate_operators(
     Ok(PyDemonstrations { inner })
 }
 
-/// The default six state features of method.md §9 (float64, S × 6): level 0, level 1, level ≥ 2,
+/// The default six state features of docs/method.md §9 (float64, S × 6): level 0, level 1, level ≥ 2,
 /// hole, goal, normalised Manhattan distance to the nearest goal.
 #[pyfunction]
 fn default_features<'py>(py: Python<'py>, map: PyRef<'_, PyGridMap>) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -631,7 +631,7 @@ fn select_demonstrations(
     Ok(PyDemonstrations { inner: Demonstrations::new(picked) })
 }
 
-/// The EIRL planner (`eirl_irl::eirl_plan`, method.md §10): Q-learning guided by `demos` with
+/// The EIRL planner (`eirl_irl::eirl_plan`, docs/method.md §10): Q-learning guided by `demos` with
 /// expert dependency `lam` (with probability `lam` the experts' most frequent action where they
 /// visited, else ε-greedy). The reward is `w`ᵀφ (`features` S × k, default the six of
 /// `default_features`) when `w` is given, else `state_reward` (one float per state), else the

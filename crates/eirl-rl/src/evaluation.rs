@@ -14,7 +14,7 @@ use std::sync::atomic::AtomicBool;
 /// (the outcome probabilities are then exact up to it; it is reported as `unresolved`).
 pub const MASS_CUTOFF: f64 = 1e-15;
 
-/// How a deterministic policy fares from the start state (method.md §7, §10).
+/// How a deterministic policy fares from the start state (docs/method.md §7, §10).
 ///
 /// Risk of an episode = the sum of risk values `2·level` over every cell occupied, the start and
 /// the final cell (goal or hole) included. Steps = moves made.

@@ -3,13 +3,13 @@
 //! Notation: states `s ∈ {0 … S−1}`, actions `a ∈ {0 LEFT, 1 DOWN, 2 RIGHT, 3 UP}`, the exact
 //! sparse model `T[s, a, s']` of [`eirl_gridworld::TransitionModel`], holes `H` and goals `G`
 //! absorbing, a reward `r(s, s') = 1{s ∉ H∪G} · r[s']` for the state entered ([`Reward`]),
-//! discount `γ`, risk value `2ℓ(s)` with `ℓ(s)` the number of hole neighbours (method.md §7).
+//! discount `γ`, risk value `2ℓ(s)` with `ℓ(s)` the number of hole neighbours (docs/method.md §7).
 //!
 //! - [`value_iteration`]: `V(s) = max_a Σ_{s'} T[s, a, s'] (r(s, s') + γ V(s'))`, Gauss–Seidel
 //!   sweeps until `max |ΔV| < tol`; `Q` and the greedy policy from the final `V`.
 //! - [`q_learning`]: tabular Q-learning, `Q(s,a) += α (y − Q(s,a))` with `y = r` on entering a
 //!   terminal state and `y = r + γ max_b Q(s', b)` otherwise; ε-greedy with fixed, linear or
-//!   exponential decay ([`Epsilon`]) and a [`Behaviour`] hook (method.md §10's expert guidance).
+//!   exponential decay ([`Epsilon`]) and a [`Behaviour`] hook (docs/method.md §10's expert guidance).
 //! - [`astar`]: A* with the Manhattan heuristic to the nearest goal, 4 moves, holes as walls,
 //!   unit cost, fixed tie-breaking ([`AstarOptions`]); [`astar_policy`] acts closed-loop;
 //!   [`count_shortest_paths`] and [`enumerate_shortest_paths`] list the alternatives.

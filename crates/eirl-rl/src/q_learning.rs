@@ -19,7 +19,7 @@ pub enum Epsilon {
         /// ε of the last episode.
         end: f64,
     },
-    /// `ε_e = start · (end / start)^(e / (E − 1))`, both in `(0, 1]` (method.md §10: 1.0 → 0.01).
+    /// `ε_e = start · (end / start)^(e / (E − 1))`, both in `(0, 1]` (docs/method.md §10: 1.0 → 0.01).
     Exponential {
         /// ε of the first episode.
         start: f64,
@@ -59,13 +59,13 @@ impl Epsilon {
 /// Hyperparameters of [`q_learning`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct QParams {
-    /// Episodes, at least 1. Default 60,000 (method.md §10).
+    /// Episodes, at least 1. Default 60,000 (docs/method.md §10).
     pub episodes: usize,
-    /// Learning rate `α ∈ (0, 1]`. Default 0.1 (method.md §10).
+    /// Learning rate `α ∈ (0, 1]`. Default 0.1 (docs/method.md §10).
     pub alpha: f64,
-    /// Discount `γ ∈ [0, 1]`. Default 0.9 (method.md §10).
+    /// Discount `γ ∈ [0, 1]`. Default 0.9 (docs/method.md §10).
     pub gamma: f64,
-    /// Exploration. Default `Fixed(0.1)` (method.md §10's fixed alternative).
+    /// Exploration. Default `Fixed(0.1)` (docs/method.md §10's fixed alternative).
     pub epsilon: Epsilon,
     /// Seed of the ChaCha8 stream. Default 0.
     pub seed: u64,
@@ -108,7 +108,7 @@ impl QParams {
 }
 
 /// A hook that may override the ε-greedy choice at each step (for example, with probability λ,
-/// the experts' action — method.md §10).
+/// the experts' action — docs/method.md §10).
 pub trait Behaviour {
     /// `Some(a)` (`a < 4`) takes action `a` instead of the ε-greedy choice; `None` keeps ε-greedy.
     /// `q_row` is the current `Q(state, ·)`; `rng` is the learner's stream, so a seeded run stays

@@ -1,4 +1,4 @@
-"""ADMM pruning and masked retraining (method.md §4).
+"""ADMM pruning and masked retraining (docs/method.md §4).
 
 For each pruned tensor W_l (conv and linear weights, :data:`.model.PRUNABLE`) with auxiliary Z_l
 and scaled dual U_l:

@@ -1,4 +1,4 @@
-"""The two five-fold cross-validation protocols of method.md §5.
+"""The two five-fold cross-validation protocols of docs/method.md §5.
 
 - ``window``: stratified folds over windows (the paper's; windows of one recording fall in both
   train and test, which is optimistic);

@@ -1,6 +1,6 @@
-"""SSGCNet (method.md §3) with the WNFG graph convolution computed in O(N·n).
+"""SSGCNet (docs/method.md §3) with the WNFG graph convolution computed in O(N·n).
 
-The WNFG of a window x (method.md §2) links samples i, j with 1 <= |i - j| <= n by the weight
+The WNFG of a window x (docs/method.md §2) links samples i, j with 1 <= |i - j| <= n by the weight
 A_ij = (x_i - x_j) / |i - j|. The graph layer h = θᵀA is never built densely:
 
     h_j = Σ_{1<=k<=n} [θ_{j-k}(x_{j-k} - x_j) + θ_{j+k}(x_{j+k} - x_j)] / k,

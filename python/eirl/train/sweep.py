@@ -29,7 +29,7 @@ from .model import SSGCNet
 #: The learning-rate schedules of the ADMM and masked-retraining phases.
 LR_SCHEDULES = ("constant", "cosine")
 
-#: The pruning rates of method.md §4.
+#: The pruning rates of docs/method.md §4.
 RATES = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99)
 
 

@@ -1,4 +1,4 @@
-//! The command channel through the real EEG decoder (method.md §8; cargo feature `decoder`).
+//! The command channel through the real EEG decoder (docs/method.md §8; cargo feature `decoder`).
 //!
 //! A [`DecoderPool`] holds the decoder (`eirl_graph::Decoder`) and held-out EEG, either as
 //! **windows** (each one decoder window long, with an id and a class label) or as whole

@@ -1,4 +1,4 @@
-//! The transfer benchmark (method.md §10–§11): learn `w` where the operators demonstrated, plan
+//! The transfer benchmark (docs/method.md §10–§11): learn `w` where the operators demonstrated, plan
 //! on maps nobody demonstrated on, and compare with fair baselines and controls there.
 //!
 //! # The planning rule ([`Horizon::TimeScaled`])
@@ -649,7 +649,7 @@ pub struct MapSetup {
     /// Seeds of shaped Q-learning. Default 5.
     #[serde(default = "default_seeds")]
     pub shaped_seeds: usize,
-    /// Q-learning episodes (method.md §10: 60,000).
+    /// Q-learning episodes (docs/method.md §10: 60,000).
     #[serde(default = "default_episodes")]
     pub episodes: usize,
     /// Keep each method's path in the report. Default true.
@@ -782,7 +782,7 @@ pub struct MethodReport {
     pub steps: usize,
     /// Steps / the map's shortest path.
     pub steps_per_shortest: f64,
-    /// Path risk `R` of the cells on the path (method.md §7).
+    /// Path risk `R` of the cells on the path (docs/method.md §7).
     pub risk: f64,
     /// `R` / cells on the path.
     pub risk_per_cell: f64,
