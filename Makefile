@@ -18,12 +18,15 @@ demo: build ## set up and run the whole pipeline on the built-in 8x8 map (no tor
 
 test: lint rust-test bench-test wheel ray stubtest pytest bare ## everything CI checks: fmt, clippy, cargo tests, benches once, wheel, stubs, pytest, bare install
 
-lint: ## rustfmt --check and clippy -D warnings
+lint: venv ## rustfmt --check, clippy -D warnings, ruff check and ruff format --check
 	cargo fmt --all --check
 	cargo clippy --workspace --all-targets -- -D warnings
+	$(VENV)/bin/ruff check python tests benches scripts
+	$(VENV)/bin/ruff format --check python tests benches scripts
 
-fmt: ## format the Rust code
+fmt: venv ## format the Rust and the Python code
 	cargo fmt --all
+	$(VENV)/bin/ruff format python tests benches scripts
 
 rust-test: ## cargo tests with doctests
 	cargo test $(CARGO_TEST_FLAGS)
@@ -34,7 +37,7 @@ bench-test: ## run every criterion bench once, as a test
 venv: $(VENV)/.ok
 $(VENV)/.ok: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PIP) install "maturin>=1.9.4,<2"
+	$(PIP) install "maturin>=1.9.4,<2" "ruff>=0.6,<1"
 	touch $@
 
 build: venv ## build the release wheel and install it with its dependencies (no extras) into .venv

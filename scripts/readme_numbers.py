@@ -110,7 +110,9 @@ def generate(log: bool = True) -> dict[str, Any]:
         plan += [(f"seed0_votes{v}", ["--seed", "0", "--votes", str(v)]) for v in ACCURACY_VOTES if v not in VOTES]
         plan += [("perfect_seed0", ["--seed", "0", "--channel", "perfect"])]
         # The confusion channel by name (tests/test_demo.py's end-to-end run), whatever the default.
-        plan += [(f"confusion_seed0_votes{v}", ["--seed", "0", "--votes", str(v), "--channel", "confusion"]) for v in VOTES]
+        plan += [
+            (f"confusion_seed0_votes{v}", ["--seed", "0", "--votes", str(v), "--channel", "confusion"]) for v in VOTES
+        ]
         for name, args in plan:
             if log:
                 print(f"eirl demo {' '.join(args)}", file=sys.stderr, flush=True)

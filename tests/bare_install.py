@@ -39,8 +39,12 @@ def main(wheel: str) -> int:
         started = time.perf_counter()
         r = subprocess.run(
             [str(venv / "bin" / "eirl"), "demo", "--out", "run", "--quiet"],
-            cwd=work, env=env, capture_output=True, text=True, timeout=1800,
-        )  # fmt: skip
+            cwd=work,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=1800,
+        )
         wall = time.perf_counter() - started
         if r.returncode != 0:
             print(f"bare install: eirl demo failed ({r.returncode}):\n{r.stdout}\n{r.stderr}", file=sys.stderr)

@@ -9,9 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 import eirl
+import pytest
 from eirl.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -65,20 +64,47 @@ def test_irl_plan_evaluate_chain(files: dict[str, Path], capsys: pytest.CaptureF
     assert weights["trajectories"] == 5
     assert "Apprenticeship learning" in (tmp / "irl" / "report.md").read_text()
 
-    rc, out, err = cli(["plan", "--method", "eirl", "--weights", str(tmp / "irl" / "weights.json"),
-                        "--out", str(tmp / "policy.json"), "--episodes", "30000"], capsys)  # fmt: skip
+    rc, out, err = cli(
+        [
+            "plan",
+            "--method",
+            "eirl",
+            "--weights",
+            str(tmp / "irl" / "weights.json"),
+            "--out",
+            str(tmp / "policy.json"),
+            "--episodes",
+            "30000",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     plan = json.loads((tmp / "policy.json").read_text())
     assert plan["reached_goal"] and plan["steps"] == 14 and plan["risk"] == 4
     assert "risk 4" in out
 
-    rc, out, err = cli(["plan", "--method", "eirl", "--weights", str(tmp / "irl" / "weights.json"),
-                        "--demos", str(files["demos"]), "--lam", "0.5", "--out", str(tmp / "guided.json")], capsys)  # fmt: skip
+    rc, out, err = cli(
+        [
+            "plan",
+            "--method",
+            "eirl",
+            "--weights",
+            str(tmp / "irl" / "weights.json"),
+            "--demos",
+            str(files["demos"]),
+            "--lam",
+            "0.5",
+            "--out",
+            str(tmp / "guided.json"),
+        ],
+        capsys,
+    )
     assert rc == 0, err
     assert json.loads((tmp / "guided.json").read_text())["risk"] == 4
 
-    rc, out, err = cli(["evaluate", "--policy", str(tmp / "policy.json"), "--rollouts", "2000",
-                        "--json", str(tmp / "ev.json")], capsys)  # fmt: skip
+    rc, out, err = cli(
+        ["evaluate", "--policy", str(tmp / "policy.json"), "--rollouts", "2000", "--json", str(tmp / "ev.json")], capsys
+    )
     assert rc == 0, err
     ev = json.loads((tmp / "ev.json").read_text())
     assert set(ev["wind"]) == {"0", "0.1", "0.2", "0.3"}
@@ -96,8 +122,9 @@ def test_maps_from_files_and_random_specs(files: dict[str, Path], capsys: pytest
     assert rc == 0, err
     rec = json.loads((tmp / "a.json").read_text())
     assert rec["reached_goal"] and len(rec["policy"]) == 256
-    rc, out, err = cli(["plan", "--map", "4x4", "--method", "shaped", "--episodes", "20000",
-                        "--out", str(tmp / "s.json")], capsys)  # fmt: skip
+    rc, out, err = cli(
+        ["plan", "--map", "4x4", "--method", "shaped", "--episodes", "20000", "--out", str(tmp / "s.json")], capsys
+    )
     assert rc == 0, err
     assert json.loads((tmp / "s.json").read_text())["reached_goal"]
 
@@ -119,10 +146,16 @@ BAD: list[tuple[str, list[str], str]] = [
     ("corrupt demos for demo", ["demo", "--out", "{tmp}/o", "--demos", "{corrupt}"], "mcap"),
     ("unknown channel", ["demo", "--channel", "telepathy"], "invalid choice"),
     ("wind out of range", ["demo", "--out", "{tmp}/o", "--wind", "2", "--channel", "perfect"], "--wind"),
-    ("missing bonn folder", ["demo", "--out", "{tmp}/o", "--bonn", "{tmp}/nobonn", "--channel", "decoder"],
-     "bonn root"),  # fmt: skip
-    ("decoder without a pool", ["demo", "--out", "{tmp}/o", "--decoder", "{fixture}", "--channel", "decoder"],
-     "no held-out recording ids"),  # fmt: skip
+    (
+        "missing bonn folder",
+        ["demo", "--out", "{tmp}/o", "--bonn", "{tmp}/nobonn", "--channel", "decoder"],
+        "bonn root",
+    ),
+    (
+        "decoder without a pool",
+        ["demo", "--out", "{tmp}/o", "--decoder", "{fixture}", "--channel", "decoder"],
+        "no held-out recording ids",
+    ),
     ("bad wind list", ["evaluate", "--method", "astar", "--winds", "0.1,abc"], "wind list"),
     ("wind list out of range", ["evaluate", "--method", "astar", "--winds", "0.1,1.5"], "wind list"),
     ("weights not json", ["plan", "--method", "eirl", "--weights", "{notjson}"], "not JSON"),
@@ -167,19 +200,45 @@ def test_bad_input_in_a_real_process(files: dict[str, Path]) -> None:
 
 #: Every integer option of every command, with a value out of its range (negative, past 64 bits).
 BAD_INTS: list[tuple[list[str], str]] = [
-    *[([cmd, *extra, "--seed", v], "seed") for cmd, extra in (("demo", []), ("plan", ["--method", "astar"]),
-      ("evaluate", ["--method", "astar"]), ("transfer", [])) for v in ("-1", str(2**64))],  # fmt: skip
-    *[([cmd, *extra, opt, v], opt) for cmd, extra in (("demo", []), ("plan", ["--method", "shaped"]))
-      for opt in ("--episodes",) for v in ("-1", str(2**64))],  # fmt: skip
+    *[
+        ([cmd, *extra, "--seed", v], "seed")
+        for cmd, extra in (
+            ("demo", []),
+            ("plan", ["--method", "astar"]),
+            ("evaluate", ["--method", "astar"]),
+            ("transfer", []),
+        )
+        for v in ("-1", str(2**64))
+    ],
+    *[
+        ([cmd, *extra, opt, v], opt)
+        for cmd, extra in (("demo", []), ("plan", ["--method", "shaped"]))
+        for opt in ("--episodes",)
+        for v in ("-1", str(2**64))
+    ],
     *[(["demo", opt, v], opt) for opt in ("--votes", "--rollouts") for v in ("-1", str(2**64))],
     *[(["evaluate", "--method", "astar", "--rollouts", v], "rollouts") for v in ("-1", str(2**64))],
     *[(["irl", "{demos}", "--max-iter", v], "max-iter") for v in ("-1", str(2**64))],
     *[(["transfer", opt, v], opt) for opt in ("--episodes", "--shaped-seeds", "--jobs") for v in ("-1", str(2**64))],
 ]
 TRAIN_BAD_INTS: list[tuple[list[str], str]] = [
-    *[(["train-decoder", opt, v], opt) for opt in ("--seed", "--folds", "--fold-limit", "--recordings-per-set",
-      "--epochs-dense", "--epochs-admm", "--epochs-retrain", "--batch", "--n", "--threads", "--jobs")
-      for v in ("-1", str(2**64))],  # fmt: skip
+    *[
+        (["train-decoder", opt, v], opt)
+        for opt in (
+            "--seed",
+            "--folds",
+            "--fold-limit",
+            "--recordings-per-set",
+            "--epochs-dense",
+            "--epochs-admm",
+            "--epochs-retrain",
+            "--batch",
+            "--n",
+            "--threads",
+            "--jobs",
+        )
+        for v in ("-1", str(2**64))
+    ],
     (["train-decoder", "--seed", str(2**32)], "--seed"),
     (["train-decoder", "--export-holdout-fold", "-1"], "holdout"),
 ]

@@ -7,7 +7,6 @@ import zipfile
 from pathlib import Path
 
 import pytest
-
 from eirl import datasets
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -92,14 +91,18 @@ def test_fetch_bonn_command_prints_the_verified_folder(archives: dict[str, str],
     root = datasets.bonn(tmp_path / "bonn", urls=archives, progress=False)
     r = subprocess.run(
         [sys.executable, "-m", "eirl.cli", "fetch-bonn", "--path", str(root), "--quiet"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == str(root)
     (tmp_path / "file").write_text("")
     r = subprocess.run(
         [sys.executable, "-m", "eirl.cli", "fetch-bonn", "--path", str(tmp_path / "file"), "--quiet"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "file" in r.stderr

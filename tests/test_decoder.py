@@ -7,10 +7,9 @@ import json
 import pickle
 from pathlib import Path
 
+import eirl
 import numpy as np
 import pytest
-
-import eirl
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "decoder"
 
@@ -146,7 +145,7 @@ def test_bad_model_files_are_model_file_errors(tmp_path: Path) -> None:
     eirl.Decoder.load(_rewrite(tmp_path))  # the unedited rewrite loads
     with pytest.raises(eirl.ModelFileError, match="format version"):
         eirl.Decoder.load(_rewrite(tmp_path, lambda m: m.update(format_version="9")))
-    with pytest.raises(eirl.ModelFileError, match="lacks tensor \"bn2.running_mean\""):
+    with pytest.raises(eirl.ModelFileError, match='lacks tensor "bn2.running_mean"'):
         eirl.Decoder.load(_rewrite(tmp_path, drop="bn2.running_mean"))
 
     def reshape(m: dict[str, str]) -> None:

@@ -15,7 +15,7 @@ pytest.importorskip("safetensors")
 pytest.importorskip("tqdm")
 
 import eirl  # noqa: E402
-from eirl.train.admm import Admm, hard_prune, kept_count, masked_step, prunable, project, top_mask  # noqa: E402
+from eirl.train.admm import Admm, hard_prune, kept_count, masked_step, project, prunable, top_mask  # noqa: E402
 from eirl.train.bonn import BonnError, load_task  # noqa: E402
 from eirl.train.export import export, load_torch  # noqa: E402
 from eirl.train.folds import folds  # noqa: E402
@@ -135,7 +135,9 @@ def test_smoke_training_loss_falls_prunes_exports_and_predicts_in_rust(tmp_path:
         t = state[name]
         assert int((t != 0).sum()) == kept_count(t.numel(), rate), name
     # pruned weights are exactly zero after retraining: a fresh hard prune changes nothing
-    again = load_torch(export(pruned, tmp_path / "p.safetensors", task="ABCD", class_names=list("ABCD"), pruning_rate=rate))
+    again = load_torch(
+        export(pruned, tmp_path / "p.safetensors", task="ABCD", class_names=list("ABCD"), pruning_rate=rate)
+    )
     hard_prune(again, rate)
     for name in PRUNABLE:
         assert torch.equal(again.state_dict()[name], state[name])
@@ -219,9 +221,30 @@ def test_train_decoder_command_smoke(tmp_path: Path) -> None:
     from eirl.train.cli import main
 
     out = tmp_path / "run"
-    args = ["train-decoder", "--data", str(BONN), "--task", "A-E", "--recordings-per-set", "5",
-            "--fold-limit", "1", "--rates", "0.5,0.9", "--epochs-dense", "1", "--epochs-admm", "1",
-            "--epochs-retrain", "1", "--export-rate", "0.9", "--no-progress", "--out", str(out)]  # fmt: skip
+    args = [
+        "train-decoder",
+        "--data",
+        str(BONN),
+        "--task",
+        "A-E",
+        "--recordings-per-set",
+        "5",
+        "--fold-limit",
+        "1",
+        "--rates",
+        "0.5,0.9",
+        "--epochs-dense",
+        "1",
+        "--epochs-admm",
+        "1",
+        "--epochs-retrain",
+        "1",
+        "--export-rate",
+        "0.9",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     assert main(args) == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["cv"]) == {"window", "segment"}
@@ -263,10 +286,34 @@ def test_train_decoder_holdout_export_excludes_the_segment_fold(tmp_path: Path) 
     from eirl.train.cli import main
 
     out = tmp_path / "run"
-    args = ["train-decoder", "--data", str(BONN), "--task", "A-E", "--recordings-per-set", "5",
-            "--protocols", "segment", "--fold-limit", "1", "--rates", "0.5", "--epochs-dense", "1",
-            "--epochs-admm", "1", "--epochs-retrain", "1", "--export-rate", "0.5",
-            "--export-holdout-fold", "0", "--no-progress", "--out", str(out)]  # fmt: skip
+    args = [
+        "train-decoder",
+        "--data",
+        str(BONN),
+        "--task",
+        "A-E",
+        "--recordings-per-set",
+        "5",
+        "--protocols",
+        "segment",
+        "--fold-limit",
+        "1",
+        "--rates",
+        "0.5",
+        "--epochs-dense",
+        "1",
+        "--epochs-admm",
+        "1",
+        "--epochs-retrain",
+        "1",
+        "--export-rate",
+        "0.5",
+        "--export-holdout-fold",
+        "0",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     assert main(args) == 0
     held = eirl.Decoder.load(out / "decoder.safetensors").metrics["holdout"]
     data = load_task(BONN, "A-E", 5)

@@ -11,10 +11,9 @@ import re
 from pathlib import Path
 from typing import Any
 
+import eirl
 import numpy as np
 import pytest
-
-import eirl
 from eirl.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -5,10 +5,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import eirl
 import numpy as np
 import pytest
-
-import eirl
 from eirl import eeg
 
 ROOT = Path(__file__).resolve().parents[1]

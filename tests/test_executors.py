@@ -27,9 +27,29 @@ NO_RAY = "the `ray` extra is not installed (pip install 'eirl[ray]')"
 needs_bonn = pytest.mark.skipif(not BONN.is_dir(), reason="Bonn data absent (set EIRL_BONN_DIR)")
 
 # A-E, 5 recordings per set, the first fold of both protocols (2 units), 1 epoch per phase, 2 rates.
-SWEEP = ["train-decoder", "--task", "A-E", "--recordings-per-set", "5", "--fold-limit", "1",
-         "--rates", "0.5,0.9", "--epochs-dense", "1", "--epochs-admm", "1", "--epochs-retrain", "1",
-         "--no-recalibrate-bn", "--export-rate", "none", "--jobs", "2", "--no-progress"]  # fmt: skip
+SWEEP = [
+    "train-decoder",
+    "--task",
+    "A-E",
+    "--recordings-per-set",
+    "5",
+    "--fold-limit",
+    "1",
+    "--rates",
+    "0.5,0.9",
+    "--epochs-dense",
+    "1",
+    "--epochs-admm",
+    "1",
+    "--epochs-retrain",
+    "1",
+    "--no-recalibrate-bn",
+    "--export-rate",
+    "none",
+    "--jobs",
+    "2",
+    "--no-progress",
+]
 
 
 def _sweep(tmp_path: Path, executor: str) -> dict[str, Any]:

@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import pickle
 
+import eirl
 import numpy as np
 import pytest
-
-import eirl
 
 MAP_8X8 = ["SFFFFFFF", "FFFFFFFF", "FFFHFFFF", "FFFFFHFF", "FFFHFFFF", "FHHFFFHF", "FHFFHFHF", "FFFHFFFG"]
 
@@ -85,9 +84,7 @@ def test_transition_matrix_equals_gymnasium(name: str, slippery: bool, rate: flo
 
 @pytest.mark.parametrize(("name", "slippery", "rate"), CASES)
 @pytest.mark.parametrize("schedule", [(1.0, 0.0, 0.0), (100.0, -10.0, -1.0)])
-def test_rewards_equal_gymnasium(
-    name: str, slippery: bool, rate: float, schedule: tuple[float, float, float]
-) -> None:
+def test_rewards_equal_gymnasium(name: str, slippery: bool, rate: float, schedule: tuple[float, float, float]) -> None:
     t_gym, r_gym, mask = gym_tensors(name, slippery, rate, schedule)
     world = eirl.GridWorld(eirl.GridMap.builtin(name), is_slippery=slippery, success_rate=rate, reward=schedule)
     assert world.reward == schedule

@@ -89,7 +89,7 @@ def _demos_bytes(rows: list[str] | None = None, actions: tuple[str, ...] = ("RRR
         return p.read_bytes()
 
 
-def DEMOS(path: Path) -> None:  # noqa: N802 (a constant-like setup callable)
+def DEMOS(path: Path) -> None:
     path.write_bytes(_demos_bytes())
 
 
@@ -153,74 +153,168 @@ CASES: list[Case] = [
     Case("random-2**64", 2, "eirl.GridMap.random(2**64)", raises="OverflowError"),
     Case("parse-random-2**32", 2, 'eirl.GridMap.parse("random:4294967296:0.8:0")', raises="TooLargeError"),
     Case("operators-2**60", 2, "eirl.simulate_operators(world8, operators=2**60, trials=2)", raises="TooLargeError"),
-    Case("operators-trials-2**40", 2, "eirl.simulate_operators(world8, operators=2**40, trials=2**40)",
-         raises="TooLargeError"),  # fmt: skip
-    Case("cli-map-random-2**32", 2, argv=["plan", "--map", "random:4294967296:0.8:0", "--method", "astar"],
-         needles=("over the limit",)),  # fmt: skip
+    Case(
+        "operators-trials-2**40",
+        2,
+        "eirl.simulate_operators(world8, operators=2**40, trials=2**40)",
+        raises="TooLargeError",
+    ),
+    Case(
+        "cli-map-random-2**32",
+        2,
+        argv=["plan", "--map", "random:4294967296:0.8:0", "--method", "astar"],
+        needles=("over the limit",),
+    ),
     # ---- 3: aborts on unchecked sizes ---------------------------------------------------------
     Case("one-hot-256", 3, "eirl.one_hot_features(eirl.GridMap.random(256, 0.8, 0))", raises="TooLargeError"),
-    Case("one-hot-64-ok", 3, "f = eirl.one_hot_features(eirl.GridMap.random(64, 0.8, 0))\n"
-         "result = f.shape == (4096, 4096) and bool(f.sum() == 4096)"),  # fmt: skip
+    Case(
+        "one-hot-64-ok",
+        3,
+        "f = eirl.one_hot_features(eirl.GridMap.random(64, 0.8, 0))\n"
+        "result = f.shape == (4096, 4096) and bool(f.sum() == 4096)",
+    ),
     Case("operators-10**9", 3, "eirl.simulate_operators(world8, operators=10**9)", raises="TooLargeError"),
     Case("wnfg-n-50000", 3, "eirl.wnfg(np.zeros(10**6, np.float32), n=50000)", raises="TooLargeError"),
     Case("parse-random-100000", 3, 'eirl.GridMap.parse("random:100000:0.8:1")', raises="TooLargeError"),
     Case("random-2049", 3, "eirl.GridMap.random(2049, 0.8, 0)", raises="TooLargeError"),
-    Case("from-rows-9M-cells", 3, 'eirl.GridMap.from_rows(["S" + "F" * 3000] + ["F" * 2999 + "G"] * 3000)',
-         raises="TooLargeError"),  # fmt: skip
-    Case("votes-4e9", 3, "eirl.simulate_operators(world8, operators=1, trials=1, votes=4_000_000_000)",
-         raises="TooLargeError"),  # fmt: skip
-    Case("decoder-channel-votes-4e9", 3,
-         f"d = eirl.Decoder.load({str(FIXTURE_MODEL)!r})\n"
-         "eirl.DecoderChannel(d, np.zeros((4, d.window), np.float32), np.arange(4), votes=4_000_000_000)",
-         raises="TooLargeError"),  # fmt: skip
-    Case("rollout-max-steps-10**12", 3,
-         "w = eirl.GridWorld(grid8, max_steps=10**12)\neirl.rollout(w, [0] * 64)", raises="TooLargeError"),  # fmt: skip
-    Case("rollout-max-steps-10**12-reaches-goal", 3,
-         "w = eirl.GridWorld(grid8, max_steps=10**12)\n"
-         "s, a, o = eirl.rollout(w, eirl.astar_policy(grid8))\nresult = (o, len(a)) == ('goal', 14)"),  # fmt: skip
-    Case("shortest-paths-limit-10**9", 3,
-         'eirl.enumerate_shortest_paths(eirl.GridMap.parse("random:64:1.0:0"), limit=10**9)',
-         raises="TooLargeError"),  # fmt: skip
+    Case(
+        "from-rows-9M-cells",
+        3,
+        'eirl.GridMap.from_rows(["S" + "F" * 3000] + ["F" * 2999 + "G"] * 3000)',
+        raises="TooLargeError",
+    ),
+    Case(
+        "votes-4e9",
+        3,
+        "eirl.simulate_operators(world8, operators=1, trials=1, votes=4_000_000_000)",
+        raises="TooLargeError",
+    ),
+    Case(
+        "decoder-channel-votes-4e9",
+        3,
+        f"d = eirl.Decoder.load({str(FIXTURE_MODEL)!r})\n"
+        "eirl.DecoderChannel(d, np.zeros((4, d.window), np.float32), np.arange(4), votes=4_000_000_000)",
+        raises="TooLargeError",
+    ),
+    Case(
+        "rollout-max-steps-10**12",
+        3,
+        "w = eirl.GridWorld(grid8, max_steps=10**12)\neirl.rollout(w, [0] * 64)",
+        raises="TooLargeError",
+    ),
+    Case(
+        "rollout-max-steps-10**12-reaches-goal",
+        3,
+        "w = eirl.GridWorld(grid8, max_steps=10**12)\n"
+        "s, a, o = eirl.rollout(w, eirl.astar_policy(grid8))\nresult = (o, len(a)) == ('goal', 14)",
+    ),
+    Case(
+        "shortest-paths-limit-10**9",
+        3,
+        'eirl.enumerate_shortest_paths(eirl.GridMap.parse("random:64:1.0:0"), limit=10**9)',
+        raises="TooLargeError",
+    ),
     Case("shortest-paths-8x8-ok", 3, "result = len(eirl.enumerate_shortest_paths(grid8, limit=10**9)) == 107"),
-    Case("mcap-claims-2**40-steps", 3, 'eirl.Demonstrations.load("claims.mcap")', raises="McapError",
-         setup={"claims.mcap": lambda p: p.write_bytes(_claims_2_40_steps())}),  # fmt: skip
-    Case("mcap-sparse-2GB", 3, 'eirl.Demonstrations.load("big.mcap")', raises="McapError",
-         setup={"big.mcap": _sparse(2 << 30)}),  # fmt: skip
-    Case("model-sparse-300MB", 3, 'eirl.Decoder.load("big.safetensors")', raises="TooLargeError",
-         setup={"big.safetensors": _sparse(300 << 20)}),  # fmt: skip
+    Case(
+        "mcap-claims-2**40-steps",
+        3,
+        'eirl.Demonstrations.load("claims.mcap")',
+        raises="McapError",
+        setup={"claims.mcap": lambda p: p.write_bytes(_claims_2_40_steps())},
+    ),
+    Case(
+        "mcap-sparse-2GB",
+        3,
+        'eirl.Demonstrations.load("big.mcap")',
+        raises="McapError",
+        setup={"big.mcap": _sparse(2 << 30)},
+    ),
+    Case(
+        "model-sparse-300MB",
+        3,
+        'eirl.Decoder.load("big.safetensors")',
+        raises="TooLargeError",
+        setup={"big.safetensors": _sparse(300 << 20)},
+    ),
     Case("random-1024-ok", 3, "m = eirl.GridMap.random(1024, 0.8, 1)\nresult = m.n_states == 1 << 20"),
     # ---- 4: Ctrl-C in long native calls -------------------------------------------------------
-    Case("ctrl-c-q-learning", 4, "started()\neirl.q_learning(world8, episodes=10**12)",
-         raises="KeyboardInterrupt", interrupt=True),  # fmt: skip
-    Case("ctrl-c-evaluate-rollouts", 4, "started()\neirl.evaluate(world8, eirl.astar_policy(grid8), rollouts=10**12)",
-         raises="KeyboardInterrupt", interrupt=True),  # fmt: skip
-    Case("ctrl-c-exact-evaluate", 4,
-         "w = eirl.GridWorld(grid8, max_steps=10**12)\nstarted()\neirl.evaluate(w, [0] * 64)",
-         raises="KeyboardInterrupt", interrupt=True),  # fmt: skip
-    Case("ctrl-c-rollout", 4,
-         "w = eirl.GridWorld(grid8, max_steps=10**12, is_slippery=True)\nstarted()\n"
-         "eirl.rollout(w, [0] * 64)", raises=("KeyboardInterrupt|TooLargeError"), interrupt=True),  # fmt: skip
-    Case("ctrl-c-apprenticeship", 4,
-         "d = eirl.Demonstrations.from_actions(world8, ['RRRRRRRDDDDDDD'])\nstarted()\n"
-         "eirl.apprenticeship(world8, d, inner='q_learning', q_episodes=10**12)",
-         raises="KeyboardInterrupt", interrupt=True),  # fmt: skip
-    Case("ctrl-c-value-iteration", 4,
-         "w = eirl.GridWorld(eirl.GridMap.random(128, 0.8, 7), is_slippery=True, wind=0.1)\nstarted()\n"
-         "eirl.value_iteration(w, 1 - 1e-9, 1e-300, max_iter=10**12)", raises="KeyboardInterrupt",
-         interrupt=True),  # fmt: skip
-    Case("ctrl-c-random-map", 4, "started()\neirl.GridMap.random(2048, 0.3, 0)", raises="KeyboardInterrupt",
-         interrupt=True),  # fmt: skip
-    Case("ctrl-c-cli-plan", 4, argv=["plan", "--method", "shaped", "--episodes", str(10**12), "--out", "p.json"],
-         rc=130, interrupt=True, needles=("interrupted",)),  # fmt: skip
-    Case("ctrl-c-cli-evaluate", 4,
-         argv=["evaluate", "--method", "astar", "--rollouts", str(10**12), "--winds", "0.1", "--json", "e.json"],
-         rc=130, interrupt=True, needles=("interrupted",)),  # fmt: skip
+    Case(
+        "ctrl-c-q-learning",
+        4,
+        "started()\neirl.q_learning(world8, episodes=10**12)",
+        raises="KeyboardInterrupt",
+        interrupt=True,
+    ),
+    Case(
+        "ctrl-c-evaluate-rollouts",
+        4,
+        "started()\neirl.evaluate(world8, eirl.astar_policy(grid8), rollouts=10**12)",
+        raises="KeyboardInterrupt",
+        interrupt=True,
+    ),
+    Case(
+        "ctrl-c-exact-evaluate",
+        4,
+        "w = eirl.GridWorld(grid8, max_steps=10**12)\nstarted()\neirl.evaluate(w, [0] * 64)",
+        raises="KeyboardInterrupt",
+        interrupt=True,
+    ),
+    Case(
+        "ctrl-c-rollout",
+        4,
+        "w = eirl.GridWorld(grid8, max_steps=10**12, is_slippery=True)\nstarted()\neirl.rollout(w, [0] * 64)",
+        raises=("KeyboardInterrupt|TooLargeError"),
+        interrupt=True,
+    ),
+    Case(
+        "ctrl-c-apprenticeship",
+        4,
+        "d = eirl.Demonstrations.from_actions(world8, ['RRRRRRRDDDDDDD'])\nstarted()\n"
+        "eirl.apprenticeship(world8, d, inner='q_learning', q_episodes=10**12)",
+        raises="KeyboardInterrupt",
+        interrupt=True,
+    ),
+    Case(
+        "ctrl-c-value-iteration",
+        4,
+        "w = eirl.GridWorld(eirl.GridMap.random(128, 0.8, 7), is_slippery=True, wind=0.1)\nstarted()\n"
+        "eirl.value_iteration(w, 1 - 1e-9, 1e-300, max_iter=10**12)",
+        raises="KeyboardInterrupt",
+        interrupt=True,
+    ),
+    Case(
+        "ctrl-c-random-map",
+        4,
+        "started()\neirl.GridMap.random(2048, 0.3, 0)",
+        raises="KeyboardInterrupt",
+        interrupt=True,
+    ),
+    Case(
+        "ctrl-c-cli-plan",
+        4,
+        argv=["plan", "--method", "shaped", "--episodes", str(10**12), "--out", "p.json"],
+        rc=130,
+        interrupt=True,
+        needles=("interrupted",),
+    ),
+    Case(
+        "ctrl-c-cli-evaluate",
+        4,
+        argv=["evaluate", "--method", "astar", "--rollouts", str(10**12), "--winds", "0.1", "--json", "e.json"],
+        rc=130,
+        interrupt=True,
+        needles=("interrupted",),
+    ),
     # ---- 5: the A* policy is linear -----------------------------------------------------------
-    Case("astar-policy-1024", 5, "p = eirl.astar_policy(eirl.GridMap.random(1024, 0.8, 1))\n"
-         "result = len(p) == 1 << 20"),  # fmt: skip
-    Case("cli-evaluate-astar-1024", 5,
-         argv=["evaluate", "--map", "random:1024:0.8:1", "--method", "astar", "--winds", "0", "--rollouts", "100"],
-         rc=0),  # fmt: skip
+    Case(
+        "astar-policy-1024", 5, "p = eirl.astar_policy(eirl.GridMap.random(1024, 0.8, 1))\nresult = len(p) == 1 << 20"
+    ),
+    Case(
+        "cli-evaluate-astar-1024",
+        5,
+        argv=["evaluate", "--map", "random:1024:0.8:1", "--method", "astar", "--winds", "0", "--rollouts", "100"],
+        rc=0,
+    ),
     # ---- 6: CLI validation before any output --------------------------------------------------
     *[
         Case(f"cli-{cmd}-seed-{seed}", 6, argv=[cmd, *extra, "--seed", seed], needles=("seed",))
@@ -228,19 +322,44 @@ CASES: list[Case] = [
         for seed in ("-1", str(2**64), "1e3")
     ],
     Case("cli-record-seed-2**64", 6, argv=["record", "--seed", str(2**64)], needles=("seed",)),
-    Case("cli-weights-dict", 6, argv=["plan", "--method", "eirl", "--weights", "w.json"], needles=("weights",),
-         setup={"w.json": b'{"w": {"a": 1}}'}),  # fmt: skip
-    Case("cli-weights-bools", 6, argv=["plan", "--method", "eirl", "--weights", "w.json"], needles=("weights",),
-         setup={"w.json": b'{"w": [true, false, 1, 2, 3, 4]}'}),  # fmt: skip
-    Case("cli-weights-nested", 6, argv=["plan", "--method", "eirl", "--weights", "w.json"], needles=("weights",),
-         setup={"w.json": b'{"w": [[1], [2]]}'}),  # fmt: skip
-    Case("cli-policy-big-ints", 6, argv=["evaluate", "--policy", "p.json"], needles=("policy",),
-         setup={"p.json": json.dumps({"policy": [2**70] * 64}).encode()}),  # fmt: skip
+    Case(
+        "cli-weights-dict",
+        6,
+        argv=["plan", "--method", "eirl", "--weights", "w.json"],
+        needles=("weights",),
+        setup={"w.json": b'{"w": {"a": 1}}'},
+    ),
+    Case(
+        "cli-weights-bools",
+        6,
+        argv=["plan", "--method", "eirl", "--weights", "w.json"],
+        needles=("weights",),
+        setup={"w.json": b'{"w": [true, false, 1, 2, 3, 4]}'},
+    ),
+    Case(
+        "cli-weights-nested",
+        6,
+        argv=["plan", "--method", "eirl", "--weights", "w.json"],
+        needles=("weights",),
+        setup={"w.json": b'{"w": [[1], [2]]}'},
+    ),
+    Case(
+        "cli-policy-big-ints",
+        6,
+        argv=["evaluate", "--policy", "p.json"],
+        needles=("policy",),
+        setup={"p.json": json.dumps({"policy": [2**70] * 64}).encode()},
+    ),
     Case("cli-episodes-huge", 6, argv=["plan", "--method", "shaped", "--episodes", str(10**30)], needles=("episodes",)),
     Case("cli-rollouts-negative", 6, argv=["evaluate", "--method", "astar", "--rollouts", "-1"], needles=("rollouts",)),
     Case("cli-demo-votes-0", 6, argv=["demo", "--votes", "0"], needles=("votes",)),
-    Case("cli-irl-max-iter-0", 6, argv=["irl", "d.mcap", "--max-iter", "0"], needles=("max-iter",),
-         setup={"d.mcap": DEMOS}),  # fmt: skip
+    Case(
+        "cli-irl-max-iter-0",
+        6,
+        argv=["irl", "d.mcap", "--max-iter", "0"],
+        needles=("max-iter",),
+        setup={"d.mcap": DEMOS},
+    ),
     *[
         Case(f"cli-train-{name}", 6, argv=["train-decoder", *opt, "--out", "dec"], needles=needles)
         for name, opt, needles in (
@@ -254,23 +373,62 @@ CASES: list[Case] = [
             ("no-data", ["--data", "nowhere"], ("nowhere",)),
         )
     ],
-    Case("cli-train-without-tqdm", 6, argv=["train-decoder", "--out", "dec"], needles=("train", "tqdm"),
-         env={"EIRL_HOSTILE_BLOCK": "tqdm"}),  # fmt: skip
+    Case(
+        "cli-train-without-tqdm",
+        6,
+        argv=["train-decoder", "--out", "dec"],
+        needles=("train", "tqdm"),
+        env={"EIRL_HOSTILE_BLOCK": "tqdm"},
+    ),
     # ---- 1: output folders --------------------------------------------------------------------
-    Case("cli-irl-out-user-folder", 1, argv=["irl", "d.mcap", "--all", "--out", "mydata"], needles=("--force",),
-         setup={"d.mcap": DEMOS, "mydata/notes.txt": b"x\n"}),  # fmt: skip
-    Case("cli-demo-out-user-folder", 1, argv=["demo", "--channel", "perfect", "--out", "mydata"],
-         needles=("--force",), setup={"mydata/notes.txt": b"x\n"}),  # fmt: skip
-    Case("cli-irl-out-dot", 1, argv=["irl", "d.mcap", "--all", "--out", ".", "--force"],
-         needles=("current folder",), setup={"d.mcap": DEMOS}),  # fmt: skip
-    Case("cli-irl-out-file", 1, argv=["irl", "d.mcap", "--all", "--out", "f"], needles=("not a folder",),
-         setup={"d.mcap": DEMOS, "f": b"mine"}),  # fmt: skip
-    Case("cli-irl-out-new", 1, argv=["irl", "d.mcap", "--all", "--out", "new"], rc=0,
-         setup={"d.mcap": DEMOS}, creates=("new",)),  # fmt: skip
-    Case("cli-train-out-user-folder", 1, argv=["train-decoder", "--out", "mydata"], needles=("--force",),
-         setup={"mydata/notes.txt": b"x\n"}),  # fmt: skip
+    Case(
+        "cli-irl-out-user-folder",
+        1,
+        argv=["irl", "d.mcap", "--all", "--out", "mydata"],
+        needles=("--force",),
+        setup={"d.mcap": DEMOS, "mydata/notes.txt": b"x\n"},
+    ),
+    Case(
+        "cli-demo-out-user-folder",
+        1,
+        argv=["demo", "--channel", "perfect", "--out", "mydata"],
+        needles=("--force",),
+        setup={"mydata/notes.txt": b"x\n"},
+    ),
+    Case(
+        "cli-irl-out-dot",
+        1,
+        argv=["irl", "d.mcap", "--all", "--out", ".", "--force"],
+        needles=("current folder",),
+        setup={"d.mcap": DEMOS},
+    ),
+    Case(
+        "cli-irl-out-file",
+        1,
+        argv=["irl", "d.mcap", "--all", "--out", "f"],
+        needles=("not a folder",),
+        setup={"d.mcap": DEMOS, "f": b"mine"},
+    ),
+    Case(
+        "cli-irl-out-new",
+        1,
+        argv=["irl", "d.mcap", "--all", "--out", "new"],
+        rc=0,
+        setup={"d.mcap": DEMOS},
+        creates=("new",),
+    ),
+    Case(
+        "cli-train-out-user-folder",
+        1,
+        argv=["train-decoder", "--out", "mydata"],
+        needles=("--force",),
+        setup={"mydata/notes.txt": b"x\n"},
+    ),
     # ---- 7: concurrent saves ------------------------------------------------------------------
-    Case("four-threads-save-one-path", 7, textwrap.dedent("""\
+    Case(
+        "four-threads-save-one-path",
+        7,
+        textwrap.dedent("""\
         import threading
         sets = [eirl.Demonstrations.from_actions(world8, ["R" * k + "RRRRRRRDDDDDDD"[k:]]) for k in range(4)]
         errors = []
@@ -285,28 +443,59 @@ CASES: list[Case] = [
         [t.join() for t in ts]
         back = eirl.Demonstrations.load("same.mcap")
         result = errors == [] and len(back) == 1
-    """), creates=("same.mcap",)),  # fmt: skip
+    """),
+        creates=("same.mcap",),
+    ),
     # ---- 8: validation on entry ---------------------------------------------------------------
-    Case("guide-other-map", 8,
-         "d = eirl.Demonstrations.from_actions(eirl.GridWorld(eirl.GridMap.builtin('4x4')), ['RRDDDR'])\n"
-         "eirl.q_learning(eirl.GridWorld(eirl.GridMap.parse('random:8:1.0:0')), episodes=10, guide=d)",
-         raises="DemonstrationError"),  # fmt: skip
-    Case("guide-impossible-steps", 8, 'eirl.q_learning(world8, episodes=10, guide=eirl.Demonstrations.load("bad.mcap"))',
-         raises="DemonstrationError", setup={"bad.mcap": lambda p: _write_impossible(p)}),  # fmt: skip
-    Case("guide-ok", 8, "d = eirl.Demonstrations.from_actions(world8, ['RRRRRRRDDDDDDD'])\n"
-         "q = eirl.q_learning(world8, episodes=2000, guide=d, lam=1.0, seed=0, state_reward=[1.0] * 63 + [10.0])\n"
-         "result = list(q.policy()[[0, 1, 2]]) == [2, 2, 2]"),  # fmt: skip
-    Case("model-class-to-action-9", 8, 'eirl.Decoder.load("m.safetensors")', raises="ModelFileError",
-         setup={"m.safetensors": lambda p: p.write_bytes(_model_with_action(9))}),  # fmt: skip
-    Case("model-class-to-action-3-ok", 8, 'result = eirl.Decoder.load("m.safetensors").action(3) == 3',
-         setup={"m.safetensors": lambda p: p.write_bytes(_model_with_action(3))}),  # fmt: skip
-    Case("reward-1e308-state", 8, "eirl.q_learning(world8, episodes=10, state_reward=[1e308] * 64)",
-         raises="InvalidInputError"),  # fmt: skip
+    Case(
+        "guide-other-map",
+        8,
+        "d = eirl.Demonstrations.from_actions(eirl.GridWorld(eirl.GridMap.builtin('4x4')), ['RRDDDR'])\n"
+        "eirl.q_learning(eirl.GridWorld(eirl.GridMap.parse('random:8:1.0:0')), episodes=10, guide=d)",
+        raises="DemonstrationError",
+    ),
+    Case(
+        "guide-impossible-steps",
+        8,
+        'eirl.q_learning(world8, episodes=10, guide=eirl.Demonstrations.load("bad.mcap"))',
+        raises="DemonstrationError",
+        setup={"bad.mcap": lambda p: _write_impossible(p)},
+    ),
+    Case(
+        "guide-ok",
+        8,
+        "d = eirl.Demonstrations.from_actions(world8, ['RRRRRRRDDDDDDD'])\n"
+        "q = eirl.q_learning(world8, episodes=2000, guide=d, lam=1.0, seed=0, state_reward=[1.0] * 63 + [10.0])\n"
+        "result = list(q.policy()[[0, 1, 2]]) == [2, 2, 2]",
+    ),
+    Case(
+        "model-class-to-action-9",
+        8,
+        'eirl.Decoder.load("m.safetensors")',
+        raises="ModelFileError",
+        setup={"m.safetensors": lambda p: p.write_bytes(_model_with_action(9))},
+    ),
+    Case(
+        "model-class-to-action-3-ok",
+        8,
+        'result = eirl.Decoder.load("m.safetensors").action(3) == 3',
+        setup={"m.safetensors": lambda p: p.write_bytes(_model_with_action(3))},
+    ),
+    Case(
+        "reward-1e308-state",
+        8,
+        "eirl.q_learning(world8, episodes=10, state_reward=[1e308] * 64)",
+        raises="InvalidInputError",
+    ),
     Case("reward-1e308-schedule", 8, "eirl.GridWorld(grid8, reward=(1e308, -1e308, 0.0))", raises="InvalidInputError"),
-    Case("reward-inf-vi", 8, "eirl.value_iteration(world8, state_reward=[float('inf')] * 64)",
-         raises="InvalidInputError"),  # fmt: skip
-    Case("reward-1e100-finite", 8, "q = eirl.q_learning(world8, episodes=100, state_reward=[1e100] * 64)\n"
-         "result = bool(np.all(np.isfinite(q.q)))"),  # fmt: skip
+    Case(
+        "reward-inf-vi", 8, "eirl.value_iteration(world8, state_reward=[float('inf')] * 64)", raises="InvalidInputError"
+    ),
+    Case(
+        "reward-1e100-finite",
+        8,
+        "q = eirl.q_learning(world8, episodes=100, state_reward=[1e100] * 64)\nresult = bool(np.all(np.isfinite(q.q)))",
+    ),
     # ---- the transfer benchmark (issue 9's bad input) ----------------------------------------------
     *[
         Case(f"cli-transfer-{name}", 6, argv=["transfer", *extra, "--out", "t"], needles=needles)
@@ -320,15 +509,39 @@ CASES: list[Case] = [
             ("wind-nan", ["--winds", "nan"], ("wind",)),
             ("seed-2**64", ["--seed", str(2**64)], ("seed",)),
             ("jobs-negative", ["--jobs", "-1"], ("jobs",)),
-            ("train-overlap", ["--maps", "random:8:0.8:5", "--train-maps", "random:8:0.8:5", "--no-channels"],
-             ("also a target map",)),  # fmt: skip
-            ("mce-pooled", ["--maps", "random:8:0.8:5", "--method", "mce", "--train-maps", "random:8:0.8:6",
-                            "--no-channels", "--episodes", "100", "--shaped-seeds", "1"], ("one map",)),  # fmt: skip
+            (
+                "train-overlap",
+                ["--maps", "random:8:0.8:5", "--train-maps", "random:8:0.8:5", "--no-channels"],
+                ("also a target map",),
+            ),
+            (
+                "mce-pooled",
+                [
+                    "--maps",
+                    "random:8:0.8:5",
+                    "--method",
+                    "mce",
+                    "--train-maps",
+                    "random:8:0.8:6",
+                    "--no-channels",
+                    "--episodes",
+                    "100",
+                    "--shaped-seeds",
+                    "1",
+                ],
+                ("one map",),
+            ),
         ]
     ],
     Case("transfer-spec-api", 6, 'eirl.transfer(["random:8:0.8:7-2"])', raises="InvalidInputError"),
-    Case("ctrl-c-cli-transfer", 4, argv=["transfer", "--no-channels", "--quiet", "--out", "t"], rc=130, interrupt=True,
-         needles=("interrupted",)),  # fmt: skip
+    Case(
+        "ctrl-c-cli-transfer",
+        4,
+        argv=["transfer", "--no-channels", "--quiet", "--out", "t"],
+        rc=130,
+        interrupt=True,
+        needles=("interrupted",),
+    ),
 ]
 
 

@@ -2,10 +2,9 @@
 
 import pickle
 
+import eirl
 import numpy as np
 import pytest
-
-import eirl
 
 EXPERTS = ["RRRRDRRDRDDDDD", "RRRRDRRRDDDDDD", "RRRRRDRDRDDDDD", "RRRRRDRRDDDDDD", "RRRRRRDDRDDDDD"]
 
@@ -191,8 +190,9 @@ def test_eirl_plan_binds_the_core_planner(world: eirl.GridWorld) -> None:
     # The default six features with the apprenticeship's w: its own state reward.
     res = eirl.apprenticeship(world, demos)
     six = eirl.eirl_plan(world, demos, lam=0.5, w=res.w, episodes=3_000, seed=4)
-    assert np.array_equal(six.q, eirl.eirl_plan(world, demos, lam=0.5, state_reward=res.state_reward(),
-                                                episodes=3_000, seed=4).q)  # fmt: skip
+    assert np.array_equal(
+        six.q, eirl.eirl_plan(world, demos, lam=0.5, state_reward=res.state_reward(), episodes=3_000, seed=4).q
+    )
     with pytest.raises(eirl.InvalidInputError, match="not both"):
         eirl.eirl_plan(world, demos, w=r, state_reward=r)
     with pytest.raises(eirl.InvalidInputError, match="only used with w"):
@@ -223,7 +223,9 @@ def test_expert_policy_is_the_experts_last_action_per_state_and_astar_elsewhere(
 def test_state_reward_and_occupancy_risk_match_their_definitions(world: eirl.GridWorld) -> None:
     grid = world.map
     w = [0.5, -1.0, -2.0, -3.0, 4.0, -0.25]
-    np.testing.assert_allclose(eirl.state_reward(grid, w), eirl.default_features(grid) @ np.asarray(w), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        eirl.state_reward(grid, w), eirl.default_features(grid) @ np.asarray(w), rtol=0, atol=1e-12
+    )
     with pytest.raises(eirl.InvalidInputError):
         eirl.state_reward(grid, w[:2])
     with pytest.raises(eirl.InvalidInputError):

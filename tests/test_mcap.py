@@ -3,9 +3,8 @@
 import json
 from pathlib import Path
 
-import pytest
-
 import eirl
+import pytest
 
 mcap_reader = pytest.importorskip("mcap.reader")
 

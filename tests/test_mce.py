@@ -11,10 +11,9 @@ import math
 from pathlib import Path
 from typing import Any
 
+import eirl
 import numpy as np
 import pytest
-
-import eirl
 from eirl.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -303,15 +302,34 @@ def test_bad_input_is_typed() -> None:
 def test_cli_irl_method_mce(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     world = eirl.GridWorld(eirl.GridMap.builtin("8x8"))
     eirl.Demonstrations.from_actions(world, SAFE).save(tmp_path / "experts.mcap")
-    assert main(["irl", str(tmp_path / "experts.mcap"), "--method", "mce", "--l2", "0.001", "--out", str(tmp_path / "irl")]) == 0
+    assert (
+        main(
+            ["irl", str(tmp_path / "experts.mcap"), "--method", "mce", "--l2", "0.001", "--out", str(tmp_path / "irl")]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     weights = json.loads((tmp_path / "irl" / "weights.json").read_text())
     assert weights["method"] == "mce" and weights["status"] == "converged" and len(weights["w"]) == 6
     assert weights["grad_norm"] <= 1e-6 and len(weights["history"]["grad_norm"]) == weights["iterations"] + 1
     assert "Maximum-causal-entropy IRL" in (tmp_path / "irl" / "report.md").read_text() and "gradient norm" in out
     # The weights plan as apprenticeship learning's do.
-    assert main(["plan", "--method", "eirl", "--weights", str(tmp_path / "irl" / "weights.json"),
-                 "--out", str(tmp_path / "policy.json"), "--episodes", "30000"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "plan",
+                "--method",
+                "eirl",
+                "--weights",
+                str(tmp_path / "irl" / "weights.json"),
+                "--out",
+                str(tmp_path / "policy.json"),
+                "--episodes",
+                "30000",
+            ]
+        )
+        == 0
+    )
     plan = json.loads((tmp_path / "policy.json").read_text())
     assert plan["reached_goal"] and plan["steps"] == 14
     assert main(["irl", str(tmp_path / "experts.mcap"), "--method", "mce", "--grad-tol", "-1"]) == 2
@@ -321,8 +339,25 @@ def test_demo_irl_mce_reports_both_methods(tmp_path: Path) -> None:
     world = eirl.GridWorld(eirl.GridMap.builtin("8x8"))
     eirl.Demonstrations.from_actions(world, SAFE).save(tmp_path / "experts.mcap")
     out = tmp_path / "out"
-    assert main(["demo", "--out", str(out), "--quiet", "--demos", str(tmp_path / "experts.mcap"), "--irl", "mce",
-                 "--rollouts", "200", "--episodes", "20000"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "demo",
+                "--out",
+                str(out),
+                "--quiet",
+                "--demos",
+                str(tmp_path / "experts.mcap"),
+                "--irl",
+                "mce",
+                "--rollouts",
+                "200",
+                "--episodes",
+                "20000",
+            ]
+        )
+        == 0
+    )
     results = json.loads((out / "results.json").read_text())
     assert results["settings"]["irl"] == "mce"
     assert results["mce"]["method"] == "mce" and len(results["mce"]["w"]) == 6

@@ -11,10 +11,9 @@ import re
 from pathlib import Path
 from typing import Any
 
+import eirl
 import numpy as np
 import pytest
-
-import eirl
 
 ROOT = Path(__file__).resolve().parent.parent
 BONN = Path(os.environ.get("EIRL_BONN_DIR", ROOT.parent / "shared" / "data" / "bonn"))
@@ -77,7 +76,10 @@ def test_recorded_command_is_machine_independent() -> None:
 
     got = recorded_command(["--task", "ABCD", "--data", "/srv/eeg/bonn", "--out", "/tmp/runs/abcd6", "--seed", "0"])
     assert got == "eirl train-decoder --task ABCD --data $EIRL_BONN_DIR --out abcd6 --seed 0"
-    assert recorded_command(["--data=C:/bonn", "--out=runs/a b"]) == "eirl train-decoder --data $EIRL_BONN_DIR --out 'runs/a b'"
+    assert (
+        recorded_command(["--data=C:/bonn", "--out=runs/a b"])
+        == "eirl train-decoder --data $EIRL_BONN_DIR --out 'runs/a b'"
+    )
     assert recorded_command(["--task", "A-E"]) == "eirl train-decoder --task A-E"
 
 
@@ -89,9 +91,32 @@ def test_committed_metrics_have_exactly_the_keys_a_fresh_run_writes(tmp_path: Pa
     from eirl.cli import main
 
     out = tmp_path / "run"
-    args = ["train-decoder", "--data", str(BONN), "--task", "A-E", "--recordings-per-set", "5", "--fold-limit", "1",
-            "--rates", "0.9", "--epochs-dense", "1", "--epochs-admm", "1", "--epochs-retrain", "1",
-            "--export-rate", "0.9", "--export-holdout-fold", "0", "--no-progress", "--out", str(out)]  # fmt: skip
+    args = [
+        "train-decoder",
+        "--data",
+        str(BONN),
+        "--task",
+        "A-E",
+        "--recordings-per-set",
+        "5",
+        "--fold-limit",
+        "1",
+        "--rates",
+        "0.9",
+        "--epochs-dense",
+        "1",
+        "--epochs-admm",
+        "1",
+        "--epochs-retrain",
+        "1",
+        "--export-rate",
+        "0.9",
+        "--export-holdout-fold",
+        "0",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     assert main(args) == 0
     fresh = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
     assert str(BONN) not in json.dumps(fresh) and str(tmp_path) not in json.dumps(fresh)

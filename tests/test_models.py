@@ -8,7 +8,6 @@ import re
 from pathlib import Path
 
 import pytest
-
 from eirl.train.cli import _table_md
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -54,4 +53,6 @@ def test_readme_table1_is_the_rendering_of_the_committed_runs() -> None:
     match = re.search(r"<!-- table1: [^\n]*-->\n(.*?)<!-- /table1 -->", top, flags=re.S)
     assert match, "README.md has no Table 1 block"
     expected = table1(load(sorted((ROOT / "models").glob("*/metrics.json"))))
-    assert match.group(1) == expected, "README Table 1 is stale: paste `python -m eirl.train.tables models/*/metrics.json`"
+    assert match.group(1) == expected, (
+        "README Table 1 is stale: paste `python -m eirl.train.tables models/*/metrics.json`"
+    )

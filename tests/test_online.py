@@ -8,10 +8,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import eirl
 import numpy as np
 import pytest
-
-import eirl
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ROOT / "models" / "abcd-p0.6" / "decoder.safetensors"

@@ -9,9 +9,8 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
-import pytest
-
 import eirl
+import pytest
 from eirl import stages
 from eirl.cli import main
 
@@ -108,17 +107,15 @@ def test_a_file_is_not_replaced_by_a_folder(tmp_path: Path, demos: Path, capsys:
 @pytest.mark.parametrize("exc", [RuntimeError("disk on fire"), KeyboardInterrupt()])
 def test_a_failure_leaves_no_partial_folder_and_the_old_one_untouched(tmp_path: Path, exc: BaseException) -> None:
     out = tmp_path / "out"
-    with pytest.raises(type(exc)):
-        with stages.atomic_dir(out) as tmp:
-            (tmp / "half.json").write_text("{")
-            raise exc
+    with pytest.raises(type(exc)), stages.atomic_dir(out) as tmp:
+        (tmp / "half.json").write_text("{")
+        raise exc
     assert list(tmp_path.iterdir()) == []
     with stages.atomic_dir(out) as tmp:
         (tmp / "a.txt").write_text("first")
-    with pytest.raises(type(exc)):
-        with stages.atomic_dir(out) as tmp:
-            (tmp / "a.txt").write_text("second")
-            raise exc
+    with pytest.raises(type(exc)), stages.atomic_dir(out) as tmp:
+        (tmp / "a.txt").write_text("second")
+        raise exc
     assert (out / "a.txt").read_text() == "first"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
@@ -134,8 +131,7 @@ def test_nested_folders_are_listed_in_the_marker(tmp_path: Path) -> None:
     with stages.atomic_dir(out) as tmp:
         (tmp / "rollouts").mkdir()
     (out / "rollouts" / "user.txt").write_text("mine")  # a user's file deep inside
-    with pytest.raises(stages.OutputExistsError, match="--force"):
-        with stages.atomic_dir(out):
-            pass
+    with pytest.raises(stages.OutputExistsError, match="--force"), stages.atomic_dir(out):
+        pass
     assert (out / "rollouts" / "user.txt").read_text() == "mine"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]

@@ -11,12 +11,11 @@ import os
 import tempfile
 from pathlib import Path
 
+import eirl
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.configuration import set_hypothesis_home_dir
-
-import eirl
 
 # Whatever hypothesis stores goes to a temporary folder, removed at exit, not to tests/.
 _HOME = tempfile.TemporaryDirectory(prefix="eirl-hypothesis-")

@@ -109,6 +109,11 @@ def test_readme_shell_block_runs(index: int, tmp_path: Path) -> None:
     env["MPLBACKEND"] = "Agg"
     r = subprocess.run(
         ["bash", "-euo", "pipefail", "-c", "\n".join(script)],
-        input=keys, capture_output=True, text=True, cwd=workdir(tmp_path), env=env, timeout=600,
-    )  # fmt: skip
+        input=keys,
+        capture_output=True,
+        text=True,
+        cwd=workdir(tmp_path),
+        env=env,
+        timeout=600,
+    )
     assert r.returncode == 0, f"README sh block {index} failed:\n{r.stdout[-2000:]}\n{r.stderr[-4000:]}"

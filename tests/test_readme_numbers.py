@@ -65,7 +65,9 @@ def lam1(d: dict[str, Any]) -> str:
     runs = [d["runs"][f"seed{s}_votes{v}"] for s in (0, 1, 2) for v in (5, 1)]
     same = all(r["greedy"]["eirl_lam1"] == r["greedy"]["experts"] for r in runs)
     took = "takes it too" if same else "does not always take it"
-    return f"(λ = 1 {took}, but it follows the experts' own actions wherever they went, so it copies them by construction"
+    return (
+        f"(λ = 1 {took}, but it follows the experts' own actions wherever they went, so it copies them by construction"
+    )
 
 
 def accuracy(d: dict[str, Any]) -> str:

@@ -12,9 +12,8 @@ import termios
 import time
 from pathlib import Path
 
-import pytest
-
 import eirl
+import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE_MODEL = ROOT / "tests" / "fixtures" / "decoder" / "pruned.safetensors"
@@ -242,8 +241,12 @@ def test_corrupt_decoder_model_is_a_one_line_error(tmp_path: Path) -> None:
     bad.write_bytes(b"not a model")
     r = subprocess.run(
         command("--decoder", str(bad), "--bonn", str(tmp_path), "--out", str(tmp_path / "x.mcap")),
-        input="q", capture_output=True, text=True, cwd=tmp_path, timeout=60,
-    )  # fmt: skip
+        input="q",
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=60,
+    )
     assert r.returncode == 2
     assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.safetensors"]
@@ -251,7 +254,6 @@ def test_corrupt_decoder_model_is_a_one_line_error(tmp_path: Path) -> None:
 
 def test_channel_routes_intended_actions_through_the_decoder() -> None:
     import numpy as np
-
     from eirl.record import Channel
 
     decoder = eirl.Decoder.load(FIXTURE_MODEL)

@@ -1,9 +1,8 @@
 """eirl-rl from Python: A*, value iteration, Q-learning, exact and Monte-Carlo evaluation."""
 
+import eirl
 import numpy as np
 import pytest
-
-import eirl
 
 RISK18 = [0, 8, 16, 24, 25, 26, 27, 28, 36, 44, 45, 53, 61, 62, 63]
 RISK4 = [0, 1, 2, 3, 4, 5, 6, 7, 15, 23, 31, 39, 47, 55, 63]

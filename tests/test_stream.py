@@ -13,10 +13,9 @@ import sys
 import time
 from pathlib import Path
 
+import eirl
 import numpy as np
 import pytest
-
-import eirl
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ROOT / "models" / "abcd-p0.6" / "decoder.safetensors"
@@ -53,8 +52,11 @@ def samples_of(path: Path) -> np.ndarray:
 def stream(*args: str, cwd: Path, timeout: float = TIMEOUT) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "eirl.cli", "stream", "--decoder", str(MODEL), "--quiet", *args],
-        cwd=cwd, capture_output=True, text=True, timeout=timeout,
-    )  # fmt: skip
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def offline(decoder: eirl.Decoder, x: np.ndarray, hop: int) -> tuple[list[int], np.ndarray, np.ndarray]:
@@ -155,10 +157,23 @@ def test_bad_options_are_one_line_errors(tmp_path: Path, args: list[str], match:
 def test_ctrl_c_ends_cleanly_and_writes_nothing(tmp_path: Path, recording: Path) -> None:
     out = tmp_path / "session.mcap"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "eirl.cli", "stream", "--decoder", str(MODEL), "--source", f"replay:{recording}",
-         "--realtime", "--out", str(out)],
-        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "eirl.cli",
+            "stream",
+            "--decoder",
+            str(MODEL),
+            "--source",
+            f"replay:{recording}",
+            "--realtime",
+            "--out",
+            str(out),
+        ],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     try:
         assert proc.stdout is not None
         first = proc.stdout.readline()  # the view is up: the session runs

@@ -16,7 +16,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from test_stream import MODEL, RATE, TIMEOUT, recording, samples_of  # noqa: F401 (fixture)
 
 pytest.importorskip("foxglove", reason="the live extra (foxglove-sdk) is not installed: pip install 'eirl[live]'")
@@ -46,10 +45,28 @@ async def receive(url: str, want: set[str], deadline: float) -> dict[str, list[t
 def test_live_view_serves_eeg_decisions_and_grid(tmp_path: Path, recording: Path) -> None:
     out = tmp_path / "session.mcap"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "eirl.cli", "stream", "--decoder", str(MODEL), "--source", f"replay:{recording}",
-         "--realtime", "--live", "--live-port", "0", "--quiet", "--out", str(out)],
-        cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "eirl.cli",
+            "stream",
+            "--decoder",
+            str(MODEL),
+            "--source",
+            f"replay:{recording}",
+            "--realtime",
+            "--live",
+            "--live-port",
+            "0",
+            "--quiet",
+            "--out",
+            str(out),
+        ],
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert proc.stderr is not None
         line = proc.stderr.readline()
@@ -85,9 +102,24 @@ def test_live_port_taken_is_a_one_line_error(tmp_path: Path, recording: Path) ->
         s.listen()
         port = s.getsockname()[1]
         r = subprocess.run(
-            [sys.executable, "-m", "eirl.cli", "stream", "--decoder", str(MODEL), "--source", f"replay:{recording}",
-             "--live", "--live-port", str(port), "--quiet"],
-            cwd=tmp_path, capture_output=True, text=True, timeout=TIMEOUT,
-        )  # fmt: skip
+            [
+                sys.executable,
+                "-m",
+                "eirl.cli",
+                "stream",
+                "--decoder",
+                str(MODEL),
+                "--source",
+                f"replay:{recording}",
+                "--live",
+                "--live-port",
+                str(port),
+                "--quiet",
+            ],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=TIMEOUT,
+        )
     assert r.returncode == 2 and "cannot serve the live view" in r.stderr, r.stderr
     assert r.stderr.count("\n") == 1, r.stderr

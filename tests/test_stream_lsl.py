@@ -11,11 +11,9 @@ import time
 import uuid
 from pathlib import Path
 
+import eirl
 import numpy as np
 import pytest
-
-import eirl
-
 from test_stream import RATE, TIMEOUT, recording, samples_of, stream  # noqa: F401 (fixture)
 
 pylsl = pytest.importorskip("pylsl", reason="the stream extra (pylsl) is not installed: pip install 'eirl[stream]'")
@@ -61,8 +59,19 @@ def test_lsl_loopback_gives_the_replay_decisions(tmp_path: Path, recording: Path
     outlet = Outlet(x, pace=32 / RATE / 4)  # four times real time
     try:
         live = tmp_path / "lsl.mcap"
-        r = stream("--source", f"lsl:{outlet.name}", "--max-samples", str(x.size), "--votes", "2",
-                   "--timeout", "30", "--out", str(live), cwd=tmp_path)  # fmt: skip
+        r = stream(
+            "--source",
+            f"lsl:{outlet.name}",
+            "--max-samples",
+            str(x.size),
+            "--votes",
+            "2",
+            "--timeout",
+            "30",
+            "--out",
+            str(live),
+            cwd=tmp_path,
+        )
     finally:
         outlet.close()
     assert r.returncode == 0, r.stderr
@@ -102,8 +111,19 @@ def test_lsl_two_channels_with_channel_decodes_that_channel(tmp_path: Path, reco
     x = samples_of(recording)[:1000]
     outlet = Outlet(x, channels=2)
     try:
-        r = stream("--source", f"lsl:{outlet.name}", "--channel", "1", "--max-samples", "1000", "--timeout", "30",
-                   "--out", str(tmp_path / "s.mcap"), cwd=tmp_path)  # fmt: skip
+        r = stream(
+            "--source",
+            f"lsl:{outlet.name}",
+            "--channel",
+            "1",
+            "--max-samples",
+            "1000",
+            "--timeout",
+            "30",
+            "--out",
+            str(tmp_path / "s.mcap"),
+            cwd=tmp_path,
+        )
     finally:
         outlet.close()
     assert r.returncode == 0, r.stderr

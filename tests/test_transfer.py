@@ -8,19 +8,23 @@ import subprocess
 import sys
 from pathlib import Path
 
+import eirl
 import pytest
 
-import eirl
-
 SMALL = ["random:8:0.8:200-201", "random:12:0.8:200"]
-FAST = dict(winds=(0.0, 0.2), shaped_seeds=2, episodes=3_000, channels=[{"name": "perfect", "accuracy": 1.0},
-            {"name": "0.6", "accuracy": 0.6}])  # fmt: skip
+FAST = dict(
+    winds=(0.0, 0.2),
+    shaped_seeds=2,
+    episodes=3_000,
+    channels=[{"name": "perfect", "accuracy": 1.0}, {"name": "0.6", "accuracy": 0.6}],
+)
 METHODS = {"eirl", "eirl_q", "eirl_fixed_gamma", "astar", "shaped_q", "shaped_vi", "oracle", "risk_neutral", "onehot"}
 
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "eirl.cli", "transfer", *args], cwd=cwd, capture_output=True,
-                          text=True, timeout=600)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "eirl.cli", "transfer", *args], cwd=cwd, capture_output=True, text=True, timeout=600
+    )
 
 
 @pytest.fixture(scope="module")
@@ -83,8 +87,18 @@ def test_the_fixed_horizon_is_reported_beside(small: eirl.TransferResult) -> Non
 
 
 def test_cli_writes_the_same_file_for_the_same_seed(tmp_path: Path) -> None:
-    args = ["--maps", "random:8:0.8:300", "--winds", "0,0.1", "--shaped-seeds", "1", "--episodes", "2000",
-            "--no-channels", "--quiet"]  # fmt: skip
+    args = [
+        "--maps",
+        "random:8:0.8:300",
+        "--winds",
+        "0,0.1",
+        "--shaped-seeds",
+        "1",
+        "--episodes",
+        "2000",
+        "--no-channels",
+        "--quiet",
+    ]
     for out in ("a", "b"):
         r = cli(*args, "--out", out, cwd=tmp_path)
         assert r.returncode == 0, r.stderr
@@ -139,8 +153,19 @@ def test_demonstrations_from_a_file_are_the_source(tmp_path: Path) -> None:
 def test_cli_never_replaces_a_folder_holding_user_files(tmp_path: Path) -> None:
     (tmp_path / "mine").mkdir()
     (tmp_path / "mine" / "notes.txt").write_text("x")
-    r = cli("--maps", "random:8:0.8:1", "--no-channels", "--episodes", "500", "--shaped-seeds", "1", "--out", "mine",
-            "--quiet", cwd=tmp_path)  # fmt: skip
+    r = cli(
+        "--maps",
+        "random:8:0.8:1",
+        "--no-channels",
+        "--episodes",
+        "500",
+        "--shaped-seeds",
+        "1",
+        "--out",
+        "mine",
+        "--quiet",
+        cwd=tmp_path,
+    )
     assert r.returncode == 2 and "--force" in r.stderr, r.stderr
     assert (tmp_path / "mine" / "notes.txt").read_text() == "x"
 
@@ -170,8 +195,13 @@ def test_ctrl_c_stops_the_run_and_leaves_nothing(tmp_path: Path) -> None:
     import signal
     import time
 
-    proc = subprocess.Popen([sys.executable, "-m", "eirl.cli", "transfer", "--out", "out", "--no-channels"],
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "eirl.cli", "transfer", "--out", "out", "--no-channels"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 120
         # Wait for the first progress line (the maps are being planned), then interrupt.

@@ -10,17 +10,14 @@ import pickle
 from itertools import product
 from pathlib import Path
 
+import eirl
 import numpy as np
 import pytest
-
-import eirl
 from eirl.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE_MODEL = ROOT / "tests" / "fixtures" / "decoder" / "pruned.safetensors"
-M = np.array(
-    [[0.55, 0.25, 0.15, 0.05], [0.20, 0.50, 0.20, 0.10], [0.10, 0.30, 0.45, 0.15], [0.30, 0.05, 0.05, 0.60]]
-)
+M = np.array([[0.55, 0.25, 0.15, 0.05], [0.20, 0.50, 0.20, 0.10], [0.10, 0.30, 0.45, 0.15], [0.30, 0.05, 0.05, 0.60]])
 
 
 def brute_plurality(row: np.ndarray, target: int, votes: int) -> float:
@@ -99,8 +96,22 @@ def test_demo_records_votes_and_accuracy(tmp_path: Path) -> None:
     env_bonn = os.environ.pop("EIRL_BONN_DIR", None)
     try:
         out = tmp_path / "out"
-        status = main(["demo", "--out", str(out), "--quiet", "--decoder", str(FIXTURE_MODEL), "--votes", "3",
-                       "--rollouts", "100", "--episodes", "2000"])  # fmt: skip
+        status = main(
+            [
+                "demo",
+                "--out",
+                str(out),
+                "--quiet",
+                "--decoder",
+                str(FIXTURE_MODEL),
+                "--votes",
+                "3",
+                "--rollouts",
+                "100",
+                "--episodes",
+                "2000",
+            ]
+        )
     finally:
         if env_bonn is not None:
             os.environ["EIRL_BONN_DIR"] = env_bonn

@@ -102,9 +102,8 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
 
-    import torch
-
     import eirl
+    import torch
     from eirl.train.export import load_torch
 
     rng = np.random.default_rng(0)

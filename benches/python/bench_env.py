@@ -30,16 +30,18 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-
 import eirl
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[2]
 BENCH_ID = "gridworld/env_step_8x8/wind0.1"
 
 
 def steps_per_second(
-    reset: Callable[[int], object], step: Callable[[int], tuple], n: int, repeats: int = 3  # type: ignore[type-arg]
+    reset: Callable[[int], object],
+    step: Callable[[int], tuple],
+    n: int,
+    repeats: int = 3,  # type: ignore[type-arg]
 ) -> float:
     """Best of ``repeats`` runs of ``n`` random-action steps (resetting at episode ends)."""
     actions = np.random.default_rng(0).integers(4, size=n).tolist()
@@ -63,9 +65,8 @@ def gymnasium_rate(n: int) -> float:
 
 
 def eirl_gym_rate(n: int) -> float:
-    import gymnasium as gym
-
     import eirl.envs  # noqa: F401  (registers the id)
+    import gymnasium as gym
 
     env = gym.make("eirl/WindyFrozenLake-v0", map_name="8x8", wind=0.1)
     return steps_per_second(lambda s: env.reset(seed=s), env.step, n)
@@ -134,7 +135,9 @@ def main() -> None:
     if rust is not None:
         ratio = 1e9 / rust[0] / gym_rate
         verdict = "meets" if ratio >= 200 else "MISSES"
-        print(f"\nRust / gymnasium = {ratio:.0f}x: {verdict} the 200x target (aim 500x); Rust figure from {rust[1]}, this run")
+        print(
+            f"\nRust / gymnasium = {ratio:.0f}x: {verdict} the 200x target (aim 500x); Rust figure from {rust[1]}, this run"
+        )
     else:
         print("\n--no-cargo: no Rust figure")
 

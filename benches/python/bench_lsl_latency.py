@@ -21,10 +21,9 @@ import time
 import uuid
 from pathlib import Path
 
+import eirl
 import numpy as np
 import pylsl
-
-import eirl
 from eirl.stream import BONN_RATE, LslSource
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -49,7 +48,7 @@ def main() -> None:
     stop = threading.Event()
 
     def produce() -> None:
-        outlet.wait_for_consumers(30)
+        outlet.wait_for_consumers(30)  # noqa: F821 (deleted only after the thread ends)
         time.sleep(0.3)
         t0 = time.monotonic()
         for at in range(0, x.size, args.chunk):
@@ -57,7 +56,7 @@ def main() -> None:
             time.sleep(max(0.0, due - time.monotonic()))
             if stop.is_set():
                 return
-            outlet.push_chunk(x[at : at + args.chunk, None].tolist(), pylsl.local_clock())
+            outlet.push_chunk(x[at : at + args.chunk, None].tolist(), pylsl.local_clock())  # noqa: F821
 
     thread = threading.Thread(target=produce, daemon=True)
     thread.start()

@@ -32,9 +32,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-
 import eirl
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[2]
 BENCH_ID = "mce/iteration_8x8_slippery_h200"
@@ -75,15 +74,16 @@ def main() -> None:
         parser.error("--rounds, --imitation-calls and --eirl-calls must be at least 1")
 
     import imitation
+    import imitation_reference as ref
     from imitation.algorithms import mce_irl
     from seals import base_envs
-
-    import imitation_reference as ref
 
     world = eirl.GridWorld(eirl.GridMap.builtin("8x8"), is_slippery=True)
     r = np.asarray(eirl.default_features(world.map) @ W)
     t, reward, start = ref.augmented(world, r, GAMMA)
-    env = base_envs.TabularModelMDP(transition_matrix=t, reward_matrix=reward, horizon=HORIZON + 1, initial_state_dist=start)
+    env = base_envs.TabularModelMDP(
+        transition_matrix=t, reward_matrix=reward, horizon=HORIZON + 1, initial_state_dist=start
+    )
 
     def imitation_iteration() -> None:
         _, _, pi = mce_irl.mce_partition_fh(env, reward=reward, discount=GAMMA)
@@ -120,12 +120,16 @@ def main() -> None:
     )
     print(f"  {'':58} {'wall':>10} {'CPU':>10}")
     print(f"  {'imitation mce_partition_fh + mce_occupancy_measures':58} {im_wall * 1e3:8.3f}ms {im_cpu * 1e3:8.3f}ms")
-    print(f"  {'eirl from Python (soft_value_iteration + state_occupancy)':58} {py_wall * 1e3:8.3f}ms {py_cpu * 1e3:8.3f}ms")
+    print(
+        f"  {'eirl from Python (soft_value_iteration + state_occupancy)':58} {py_wall * 1e3:8.3f}ms {py_cpu * 1e3:8.3f}ms"
+    )
     print(f"  {'ratio (median of the rounds own ratios)':58} {ratio_wall:9.1f}x {ratio_cpu:9.1f}x")
     spread = sorted(i[0] / e[0] for i, e in rounds)
     print(f"  wall ratios of the rounds, lowest to highest: {', '.join(f'{x:.0f}' for x in spread)}")
     verdict = "meets" if ratio_wall >= 100 else "MISSES"
-    print(f"eirl / imitation = {ratio_wall:.0f}x by wall clock ({ratio_cpu:.0f}x by CPU time): {verdict} the 100x target")
+    print(
+        f"eirl / imitation = {ratio_wall:.0f}x by wall clock ({ratio_cpu:.0f}x by CPU time): {verdict} the 100x target"
+    )
     if rust is not None:
         t_rs, path = rust
         print(

@@ -16,9 +16,8 @@ import os
 import time
 from pathlib import Path
 
-import numpy as np
-
 import eirl
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -29,9 +29,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 import eirl
+import numpy as np
 
 try:
     import scipy.sparse as sp
@@ -112,7 +111,9 @@ def main() -> None:
             t_new, res = best_of(reps, lambda: eirl.value_iteration(world, GAMMA, TOL, full=True))
             row.update(vi_s=t_new, sweeps=res.iterations, linear_iterations=res.linear_iterations)
             if not args.no_old:
-                t_alt, alt = best_of(reps, lambda: eirl.value_iteration(world, GAMMA, TOL, full=True, order="alternating"))
+                t_alt, alt = best_of(
+                    reps, lambda: eirl.value_iteration(world, GAMMA, TOL, full=True, order="alternating")
+                )
                 row.update(alt_s=t_alt, alt_sweeps=alt.iterations, alt_linear_iterations=alt.linear_iterations)
                 t_old, old = best_of(
                     reps, lambda: eirl.value_iteration(world, GAMMA, TOL, full=True, solver="sweeps", order="state")
@@ -145,7 +146,9 @@ def main() -> None:
                     f" {row['alt_linear_iterations']} linear its, {row['alt_s'] / t_new:.1f}x)"
                 )
             if "old_s" in row:
-                parts.append(f"old {row['old_s'] * 1e3:9.1f} ms ({row['old_sweeps']} sweeps, {row['old_s'] / t_new:.1f}x)")
+                parts.append(
+                    f"old {row['old_s'] * 1e3:9.1f} ms ({row['old_sweeps']} sweeps, {row['old_s'] / t_new:.1f}x)"
+                )
             if "scipy_s" in row:
                 parts.append(
                     f"scipy Jacobi {row['scipy_s'] * 1e3:9.1f} ms ({row['scipy_sweeps']} sweeps,"

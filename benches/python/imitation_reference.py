@@ -33,17 +33,40 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 import eirl
+import numpy as np
 
 OUT = Path(__file__).resolve().parents[2] / "tests" / "fixtures" / "mce" / "imitation_reference.json"
 
 #: The cases: a map, its dynamics, the discount and EIRL's horizon H.
 CASES: list[dict[str, Any]] = [
-    {"name": "4x4-slippery-windy", "map": "4x4", "is_slippery": True, "success_rate": 1 / 3, "wind": 0.1, "gamma": 0.9, "horizon": 12},
-    {"name": "8x8-windy", "map": "8x8", "is_slippery": False, "success_rate": 1.0, "wind": 0.2, "gamma": 0.95, "horizon": 6},
-    {"name": "8x8-slippery", "map": "8x8", "is_slippery": True, "success_rate": 0.8, "wind": 0.0, "gamma": 1.0, "horizon": 4},
+    {
+        "name": "4x4-slippery-windy",
+        "map": "4x4",
+        "is_slippery": True,
+        "success_rate": 1 / 3,
+        "wind": 0.1,
+        "gamma": 0.9,
+        "horizon": 12,
+    },
+    {
+        "name": "8x8-windy",
+        "map": "8x8",
+        "is_slippery": False,
+        "success_rate": 1.0,
+        "wind": 0.2,
+        "gamma": 0.95,
+        "horizon": 6,
+    },
+    {
+        "name": "8x8-slippery",
+        "map": "8x8",
+        "is_slippery": True,
+        "success_rate": 0.8,
+        "wind": 0.0,
+        "gamma": 1.0,
+        "horizon": 4,
+    },
 ]
 
 #: Reward weights on ``eirl.default_features`` (level 0, level 1, level >= 2, hole, goal, distance).

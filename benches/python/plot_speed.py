@@ -13,7 +13,7 @@ import json
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
 SERIES = [
     ("vi_s", "value_iteration (issue 10)", "-o"),

@@ -36,14 +36,14 @@ from ._eirl import (
     astar,
     astar_policy,
     count_shortest_paths,
-    enumerate_shortest_paths,
-    epic,
-    evd,
-    evaluate,
-    expert_policy,
-    expert_set,
     default_features,
     eirl_plan,
+    enumerate_shortest_paths,
+    epic,
+    evaluate,
+    evd,
+    expert_policy,
+    expert_set,
     feature_expectations,
     graph_conv,
     mce_irl,
@@ -52,11 +52,11 @@ from ._eirl import (
     rollout,
     rollout_demonstrations,
     select_demonstrations,
-    value_iteration,
     simulate_operators,
     soft_value_iteration,
     state_occupancy,
     state_reward,
+    value_iteration,
     vote_accuracy,
     wnfg,
 )
@@ -85,6 +85,7 @@ __all__ = [
     "QLearningResult",
     "SolverError",
     "TooLargeError",
+    "TransferResult",
     "ValueIterationResult",
     "VoteAccuracy",
     "WindowError",
@@ -93,14 +94,14 @@ __all__ = [
     "astar",
     "astar_policy",
     "count_shortest_paths",
-    "enumerate_shortest_paths",
-    "epic",
-    "evd",
-    "evaluate",
-    "expert_policy",
-    "expert_set",
     "default_features",
     "eirl_plan",
+    "enumerate_shortest_paths",
+    "epic",
+    "evaluate",
+    "evd",
+    "expert_policy",
+    "expert_set",
     "feature_expectations",
     "graph_conv",
     "mce_irl",
@@ -110,17 +111,15 @@ __all__ = [
     "rollout",
     "rollout_demonstrations",
     "select_demonstrations",
-    "value_iteration",
     "simulate_operators",
     "soft_value_iteration",
     "state_occupancy",
     "state_reward",
+    "transfer",
+    "value_iteration",
     "vote_accuracy",
     "wnfg",
-    "transfer",
-    "TransferResult",
 ]
-
 
 
 def q_learning(
@@ -140,8 +139,17 @@ def q_learning(
     """Tabular Q-learning (``eirl._eirl.q_learning``: alpha, gamma, epsilon-greedy from the start
     state, seeded). With ``guide`` (``Demonstrations``) it is the EIRL planner ``eirl_plan`` with
     expert dependency ``lam``; without, ``lam`` is unused."""
-    args = dict(episodes=episodes, alpha=alpha, gamma=gamma, epsilon=epsilon, seed=seed, epsilon_end=epsilon_end,
-                epsilon_decay=epsilon_decay, max_steps=max_steps, state_reward=state_reward)  # fmt: skip
+    args = dict(
+        episodes=episodes,
+        alpha=alpha,
+        gamma=gamma,
+        epsilon=epsilon,
+        seed=seed,
+        epsilon_end=epsilon_end,
+        epsilon_decay=epsilon_decay,
+        max_steps=max_steps,
+        state_reward=state_reward,
+    )
     if guide is None:
         return _q_learning(world, **args)
     return eirl_plan(world, guide, lam=lam, **args)

@@ -110,6 +110,7 @@ def astar(map: GridMap, start: int | None = None, order: str = "LDRU") -> list[i
 def astar_policy(map: GridMap, order: str = "LDRU") -> npt.NDArray[np.int64]: ...
 def count_shortest_paths(map: GridMap) -> int: ...
 def enumerate_shortest_paths(map: GridMap, limit: int = 1000) -> list[list[int]]: ...
+
 @final
 class ValueIterationResult:
     """The full result of ``value_iteration(..., full=True)``."""
@@ -155,6 +156,7 @@ def value_iteration(
     solver: str = "policy_iteration",
     order: str = "value",
 ) -> ValueIterationResult: ...
+
 @final
 class QLearningResult:
     """The result of ``q_learning``: the Q table (S x 4) and the run's counts."""
@@ -181,6 +183,7 @@ def q_learning(
     epsilon_decay: str | None = None,
     max_steps: int | None = None,
 ) -> QLearningResult: ...
+
 @final
 class Evaluation:
     """How a policy fares from the start state (exact when ``rollouts`` is None)."""
@@ -226,9 +229,7 @@ class Demonstrations:
     @staticmethod
     def from_actions(world: GridWorld, actions: list[str]) -> Demonstrations: ...
     @staticmethod
-    def from_steps(
-        world: GridWorld, trials: list[tuple[dict[str, Any], list[dict[str, Any]]]]
-    ) -> Demonstrations: ...
+    def from_steps(world: GridWorld, trials: list[tuple[dict[str, Any], list[dict[str, Any]]]]) -> Demonstrations: ...
     @staticmethod
     def load(path: str | os.PathLike[str]) -> Demonstrations: ...
     def save(self, path: str | os.PathLike[str]) -> None: ...
@@ -291,6 +292,7 @@ def feature_expectations(
     gamma: float = 0.9,
     features: npt.ArrayLike | None = None,
 ) -> npt.NDArray[np.float64]: ...
+
 @final
 class ApprenticeshipResult:
     """The report of ``apprenticeship``: weights, margins, status, policies and timings."""
@@ -352,6 +354,7 @@ def soft_value_iteration(
 def state_occupancy(
     world: GridWorld, pi: npt.ArrayLike, gamma: float = 0.9, horizon: int | None = None
 ) -> npt.NDArray[np.float64]: ...
+
 @final
 class MceResult:
     """The report of ``mce_irl``: weights, status, gradient, history and the learned policy."""
@@ -472,7 +475,9 @@ class OnlineDecoder:
 def wnfg(
     window: npt.ArrayLike, n: int = 10, domain: str = "time"
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int32], npt.NDArray[np.float32]]: ...
-def graph_conv(window: npt.ArrayLike, theta: npt.ArrayLike, n: int = 10, domain: str = "time") -> npt.NDArray[np.float32]: ...
+def graph_conv(
+    window: npt.ArrayLike, theta: npt.ArrayLike, n: int = 10, domain: str = "time"
+) -> npt.NDArray[np.float32]: ...
 
 # ---- channel.rs ------------------------------------------------------------------------------
 

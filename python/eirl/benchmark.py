@@ -184,7 +184,9 @@ def decoder_channels(decoder: eirl.Decoder | None) -> list[dict[str, Any]]:
     if decoder is not None and decoder.confusion is not None:
         m = row_stochastic(decoder.confusion).tolist()
         for votes in (1, 5):
-            out.append({"name": f"decoder-{votes}", "matrix": m, "class_to_action": decoder.class_to_action, "votes": votes})
+            out.append(
+                {"name": f"decoder-{votes}", "matrix": m, "class_to_action": decoder.class_to_action, "votes": votes}
+            )
     out += [{"name": f"{a:g}", "accuracy": a} for a in SWEEP_ACCURACIES if a not in (1.0, 0.9)]
     return out
 
@@ -213,8 +215,10 @@ class Progress:
             return
         width = 30
         fill = int(width * done / max(self.total, 1))
-        line = f"[eirl transfer] [{'#' * fill}{'.' * (width - fill)}] {done}/{self.total} {self.what} " \
-               f"{time.perf_counter() - self.t0:6.1f} s"  # fmt: skip
+        line = (
+            f"[eirl transfer] [{'#' * fill}{'.' * (width - fill)}] {done}/{self.total} {self.what} "
+            f"{time.perf_counter() - self.t0:6.1f} s"
+        )
         if self.tty:
             print("\r" + line, end="\n" if done >= self.total else "", file=sys.stderr, flush=True)
         else:
@@ -261,7 +265,12 @@ def transfer(
         raise ValueError(f"unknown horizon {horizon!r}: use one of {', '.join(HORIZONS)}")
     if method not in REWARD_METHODS:
         raise ValueError(f"unknown reward method {method!r}: use one of {', '.join(REWARD_METHODS)}")
-    for name, v, lo in (("shaped_seeds", shaped_seeds, 1), ("episodes", episodes, 1), ("jobs", jobs, 0), ("chunk", chunk, 1)):
+    for name, v, lo in (
+        ("shaped_seeds", shaped_seeds, 1),
+        ("episodes", episodes, 1),
+        ("jobs", jobs, 0),
+        ("chunk", chunk, 1),
+    ):
         if not isinstance(v, int) or v < lo:
             raise ValueError(f"{name} must be a whole number >= {lo}, got {v!r}")
     if not isinstance(seed, int) or not 0 <= seed < 2**64:
@@ -316,9 +325,13 @@ def transfer(
         "operator_reward": setup["operator"],
         "eirl_version": eirl.__version__,
     }
-    timings: dict[str, Any] = {"learn_s": t_learn, "maps_s": t_maps, "total_s": time.perf_counter() - t0,
-                               "threads": jobs or os.cpu_count() or 1,
-                               "phases_thread_s": dict(sorted(phases.items(), key=lambda kv: -kv[1]))}  # fmt: skip
+    timings: dict[str, Any] = {
+        "learn_s": t_learn,
+        "maps_s": t_maps,
+        "total_s": time.perf_counter() - t0,
+        "threads": jobs or os.cpu_count() or 1,
+        "phases_thread_s": dict(sorted(phases.items(), key=lambda kv: -kv[1])),
+    }
     result = TransferResult(settings, src, [MapResult.from_dict(r) for r in reports], summary, timings)
     return result
 
@@ -370,11 +383,19 @@ def _figures(folder: Path, res: TransferResult) -> dict[str, str]:
             lo.append(i.get("lo") if i.get("lo") is not None else np.nan)
             hi.append(i.get("hi") if i.get("hi") is not None else np.nan)
         if not np.all(np.isnan(ys)):
-            ax.errorbar(xs, ys, yerr=[np.subtract(ys, lo), np.subtract(hi, ys)], marker="o", capsize=3, label=LABELS[name])
+            ax.errorbar(
+                xs, ys, yerr=[np.subtract(ys, lo), np.subtract(hi, ys)], marker="o", capsize=3, label=LABELS[name]
+            )
     ax.set_xscale("log", base=2)
     ax.set_xticks(xs, [str(x) for x in xs])
-    finish(fig, ax, "map side (held-out maps)", "risk per cell (goal-reaching maps; 95 % CI)", "risk_vs_size.png",
-           "Risk per cell of the greedy wind-free path against map side, mean over held-out maps with 95 % intervals.")  # fmt: skip
+    finish(
+        fig,
+        ax,
+        "map side (held-out maps)",
+        "risk per cell (goal-reaching maps; 95 % CI)",
+        "risk_vs_size.png",
+        "Risk per cell of the greedy wind-free path against map side, mean over held-out maps with 95 % intervals.",
+    )
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     winds = sorted(res.summary["all"]["methods"]["eirl"]["winds"], key=float)
     for name in show:
@@ -383,22 +404,43 @@ def _figures(folder: Path, res: TransferResult) -> dict[str, str]:
             continue
         ys = [m["winds"][w]["success"]["mean"] for w in winds]
         ax.plot([float(w) for w in winds], ys, marker="o", label=LABELS[name])
-    finish(fig, ax, "wind probability", "exact success rate (mean over held-out maps)", "success_vs_wind.png",
-           "Exact success rate under wind, mean over every held-out map.")  # fmt: skip
+    finish(
+        fig,
+        ax,
+        "wind probability",
+        "exact success rate (mean over held-out maps)",
+        "success_vs_wind.png",
+        "Exact success rate under wind, mean over every held-out map.",
+    )
     rows = channel_rows(res)
-    pts = [(r["accuracy"], r["normalized_evd"]) for r in rows if r["accuracy"] is not None and r["normalized_evd"] is not None]
+    pts = [
+        (r["accuracy"], r["normalized_evd"])
+        for r in rows
+        if r["accuracy"] is not None and r["normalized_evd"] is not None
+    ]
     if pts:
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
         for r in rows:
             if r["accuracy"] is None or r["normalized_evd"] is None:
                 continue
             i = r["nevd_interval"]
-            err = [[r["normalized_evd"] - (i["lo"] or r["normalized_evd"])], [(i["hi"] or r["normalized_evd"]) - r["normalized_evd"]]]
+            err = [
+                [r["normalized_evd"] - (i["lo"] or r["normalized_evd"])],
+                [(i["hi"] or r["normalized_evd"]) - r["normalized_evd"]],
+            ]
             ax.errorbar([r["accuracy"]], [r["normalized_evd"]], yerr=err, marker="o", capsize=3)
-            ax.annotate(r["name"], (r["accuracy"], r["normalized_evd"]), fontsize=7, xytext=(4, 4), textcoords="offset points")
-        finish(fig, ax, "measured command accuracy of the channel (executed = intended)",
-               "normalised EVD on held-out maps", "evd_vs_accuracy.png",
-               "Normalised EVD on the held-out maps against the channel's measured command accuracy.", legend=False)  # fmt: skip
+            ax.annotate(
+                r["name"], (r["accuracy"], r["normalized_evd"]), fontsize=7, xytext=(4, 4), textcoords="offset points"
+            )
+        finish(
+            fig,
+            ax,
+            "measured command accuracy of the channel (executed = intended)",
+            "normalised EVD on held-out maps",
+            "evd_vs_accuracy.png",
+            "Normalised EVD on the held-out maps against the channel's measured command accuracy.",
+            legend=False,
+        )
     return out
 
 
@@ -439,8 +481,13 @@ def _method_table(size: dict[str, Any], winds: list[str]) -> tuple[list[str], li
         m = size["methods"].get(name)
         if m is None:
             continue
-        row = [label, f"{100 * m['reached_goal']:.0f} %", _ci(m["steps_per_shortest"]), _ci(m["risk_per_cell"]),
-               _ci(m["normalized_evd"])]  # fmt: skip
+        row = [
+            label,
+            f"{100 * m['reached_goal']:.0f} %",
+            _ci(m["steps_per_shortest"]),
+            _ci(m["risk_per_cell"]),
+            _ci(m["normalized_evd"]),
+        ]
         row += [_ci(m["winds"][w]["success"]) if w in m["winds"] else "n/a" for w in winds]
         rows.append(row)
     return head, rows
@@ -515,8 +562,17 @@ def blocks(res: TransferResult, figures: dict[str, str]) -> list[Any]:
             ),
             (
                 "table",
-                ["channel", "measured accuracy", "experts / trajectories", "rule", "‖μ_E − μ_E(perfect)‖",
-                 "reached goal", "risk per cell", "normalised EVD", "success @ 0.1"],  # fmt: skip
+                [
+                    "channel",
+                    "measured accuracy",
+                    "experts / trajectories",
+                    "rule",
+                    "‖μ_E − μ_E(perfect)‖",
+                    "reached goal",
+                    "risk per cell",
+                    "normalised EVD",
+                    "success @ 0.1",
+                ],
                 [
                     [
                         r["name"],
@@ -574,20 +630,42 @@ def write(folder: Path, res: TransferResult) -> None:
 
 def add_parser(sub: Any) -> None:
     """Registers ``eirl transfer``."""
-    p = sub.add_parser("transfer", help="does the learned reward transfer to unseen maps?", description=__doc__,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
-    p.add_argument("--maps", nargs="+", default=list(DEFAULT_MAPS),
-                   help="target maps: random:N:P:SEED, random:N:P:FIRST-LAST, a built-in name or a map file")  # fmt: skip
-    p.add_argument("--winds", type=stages.parse_winds, default=DEFAULT_WINDS, help="wind levels (default 0,0.1,0.2,0.3)")
+    p = sub.add_parser(
+        "transfer",
+        help="does the learned reward transfer to unseen maps?",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--maps",
+        nargs="+",
+        default=list(DEFAULT_MAPS),
+        help="target maps: random:N:P:SEED, random:N:P:FIRST-LAST, a built-in name or a map file",
+    )
+    p.add_argument(
+        "--winds", type=stages.parse_winds, default=DEFAULT_WINDS, help="wind levels (default 0,0.1,0.2,0.3)"
+    )
     p.add_argument("--demos", type=Path, help="learn from this demonstration set (MCAP) on --source-map")
     p.add_argument("--source-map", default="8x8", help="the map the demonstrations are on (default 8x8)")
-    p.add_argument("--train-maps", nargs="+", default=[],
-                   help="more maps the simulated operators demonstrate on, pooled with --source-map (specs)")  # fmt: skip
-    p.add_argument("--method", choices=REWARD_METHODS, default="max-margin",
-                   help="how the reward is learned (default max-margin; mce: one source map)")  # fmt: skip
-    p.add_argument("--horizon", choices=HORIZONS, default="time_scaled",
-                   help="planning rule on a target map (default time_scaled; fixed: the paper's γ = 0.9; "
-                        "discount_only: the ablation)")  # fmt: skip
+    p.add_argument(
+        "--train-maps",
+        nargs="+",
+        default=[],
+        help="more maps the simulated operators demonstrate on, pooled with --source-map (specs)",
+    )
+    p.add_argument(
+        "--method",
+        choices=REWARD_METHODS,
+        default="max-margin",
+        help="how the reward is learned (default max-margin; mce: one source map)",
+    )
+    p.add_argument(
+        "--horizon",
+        choices=HORIZONS,
+        default="time_scaled",
+        help="planning rule on a target map (default time_scaled; fixed: the paper's γ = 0.9; "
+        "discount_only: the ablation)",
+    )
     p.add_argument("--decoder", type=Path, help="decoder model for the channel sweep (default: the shipped one)")
     p.add_argument("--no-channels", action="store_true", help="skip the decoding-accuracy sweep")
     p.add_argument("--shaped-seeds", type=int, default=5, help="seeds of shaped Q-learning (default 5)")

@@ -121,7 +121,9 @@ def bonn(
         if not missing:
             continue
         with tempfile.TemporaryDirectory(dir=root, prefix=f".{folder}-") as tmp:
-            get = downloader or (_file_downloader if url.startswith("file:") else pooch.HTTPDownloader(progressbar=progress))
+            get = downloader or (
+                _file_downloader if url.startswith("file:") else pooch.HTTPDownloader(progressbar=progress)
+            )
             try:
                 archive = pooch.retrieve(url, known_hash=None, fname=f"{folder}.zip", path=tmp, downloader=get)
             except Exception as e:  # pooch raises requests' errors, OSError, ValueError …

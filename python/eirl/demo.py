@@ -101,28 +101,57 @@ def eirl_key(lam: float) -> str:
 
 def add_parser(sub: Any) -> None:
     """Registers ``eirl demo``."""
-    p = sub.add_parser("demo", help="run the whole pipeline on the built-in 8x8 map", description=__doc__,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    p = sub.add_parser(
+        "demo",
+        help="run the whole pipeline on the built-in 8x8 map",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     stages.add_out_args(p, "eirl-out")
-    p.add_argument("--bonn", type=Path,
-                   help="read the decoder's held-out recordings from this Bonn folder instead of the EEG pool "
-                        "shipped with eirl (default: $EIRL_BONN_DIR)")  # fmt: skip
+    p.add_argument(
+        "--bonn",
+        type=Path,
+        help="read the decoder's held-out recordings from this Bonn folder instead of the EEG pool "
+        "shipped with eirl (default: $EIRL_BONN_DIR)",
+    )
     p.add_argument("--wind", type=float, default=DEFAULTS["wind"], help="wind probability of the trials (0.1)")
     p.add_argument("--seed", type=stages.seed_arg, default=0, help="seed of every random step (default 0)")
     p.add_argument("--demos", type=Path, help="use this demonstration set (MCAP) instead of simulated operators")
-    p.add_argument("--decoder", type=Path, help="decoder model (default: $EIRL_DECODER, else the one shipped with eirl)")
-    p.add_argument("--channel", choices=("auto", "decoder", "confusion", "perfect"), default="auto",
-                   help="command channel (auto: the decoder on real EEG when the decoder has a pool, else confusion)")  # fmt: skip
-    p.add_argument("--votes", type=stages.count_arg(0), default=DEFAULTS["votes"],
-                   help="decoded windows per command, the plurality class executed (default 5; 1 = the paper)")  # fmt: skip
-    p.add_argument("--vote-mode", choices=("consecutive", "independent"), default=DEFAULTS["vote_mode"],
-                   help="decoder channel: vote over consecutive windows of one recording, 64 samples apart, as an "
-                        "online decoder decides (default), or over independently picked windows")  # fmt: skip
-    p.add_argument("--episodes", type=stages.count_arg(1), default=stages.Q_DEFAULTS["episodes"], help="Q-learning episodes")
-    p.add_argument("--rollouts", type=stages.count_arg(0), default=DEFAULTS["rollouts"], help="Monte-Carlo rollouts per wind")
-    p.add_argument("--irl", choices=("max-margin", "mce"), default=DEFAULTS["irl"],
-                   help="the reward EIRL plans on: max-margin apprenticeship learning (default) or "
-                        "maximum-causal-entropy IRL (mce; the report then compares both)")  # fmt: skip
+    p.add_argument(
+        "--decoder", type=Path, help="decoder model (default: $EIRL_DECODER, else the one shipped with eirl)"
+    )
+    p.add_argument(
+        "--channel",
+        choices=("auto", "decoder", "confusion", "perfect"),
+        default="auto",
+        help="command channel (auto: the decoder on real EEG when the decoder has a pool, else confusion)",
+    )
+    p.add_argument(
+        "--votes",
+        type=stages.count_arg(0),
+        default=DEFAULTS["votes"],
+        help="decoded windows per command, the plurality class executed (default 5; 1 = the paper)",
+    )
+    p.add_argument(
+        "--vote-mode",
+        choices=("consecutive", "independent"),
+        default=DEFAULTS["vote_mode"],
+        help="decoder channel: vote over consecutive windows of one recording, 64 samples apart, as an "
+        "online decoder decides (default), or over independently picked windows",
+    )
+    p.add_argument(
+        "--episodes", type=stages.count_arg(1), default=stages.Q_DEFAULTS["episodes"], help="Q-learning episodes"
+    )
+    p.add_argument(
+        "--rollouts", type=stages.count_arg(0), default=DEFAULTS["rollouts"], help="Monte-Carlo rollouts per wind"
+    )
+    p.add_argument(
+        "--irl",
+        choices=("max-margin", "mce"),
+        default=DEFAULTS["irl"],
+        help="the reward EIRL plans on: max-margin apprenticeship learning (default) or "
+        "maximum-causal-entropy IRL (mce; the report then compares both)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=run)
 
@@ -270,8 +299,12 @@ def build_channel(
     # Exact, in Rust (DecoderChannel.accuracy): consecutive votes by enumerating every (recording,
     # start) the channel can pick; independent votes by the multinomial plurality rule on the
     # pooled confusion of the picks, ties split evenly (the channel breaks them by summed logits).
-    expected_accuracy(info, channel.accuracy(1), channel.accuracy(votes),
-                      tie_note="ties go to the largest summed logit; computed with ties split evenly")  # fmt: skip
+    expected_accuracy(
+        info,
+        channel.accuracy(1),
+        channel.accuracy(votes),
+        tie_note="ties go to the largest summed logit; computed with ties split evenly",
+    )
     other = "independent" if vote_mode == "consecutive" else "consecutive"
     info["expected_accuracy"]["by_vote_mode"] = {
         vote_mode: info["expected_accuracy"]["mean"],
@@ -289,8 +322,10 @@ def pool_seen_note(metrics: dict[str, Any], pool_recordings: np.ndarray, trained
     if held and all(r in held for r in pool):
         return f"all {len(set(pool))} pool recordings are among the model's held-out recordings: unseen by it"
     seen = sum(r not in held for r in pool)
-    return (f"{seen} of {len(pool)} pool windows come from recordings the model was trained on "
-            f"({trained_on or 'its training set is not recorded'}), so they are not unseen by it")  # fmt: skip
+    return (
+        f"{seen} of {len(pool)} pool windows come from recordings the model was trained on "
+        f"({trained_on or 'its training set is not recorded'}), so they are not unseen by it"
+    )
 
 
 def expected_accuracy(
@@ -357,12 +392,16 @@ def qualify(
     cut = max(len(chosen.states(i)) - 1 for i in range(len(chosen)))
     why = f"only {strict} trajectories met the strict rule (fewer than {need})"
     if rule == "relaxed_calm":
-        note = (f"{why}: the expert set is the {len(chosen)} shortest ({cut} steps or fewer) of the "
-                f"{calm} trajectories that reached the goal with no wind push")  # fmt: skip
+        note = (
+            f"{why}: the expert set is the {len(chosen)} shortest ({cut} steps or fewer) of the "
+            f"{calm} trajectories that reached the goal with no wind push"
+        )
         return chosen, dict(info, rule="relaxed: goal, no wind push, shortest observed", note=note), world
-    note = (f"{why} and {calm} reached the goal unpushed: the expert set is the {len(chosen)} shortest "
-            f"({cut} steps or fewer) of the {at_goal} trajectories that reached the goal, wind pushes "
-            f"included, learned on the world with wind {learn_world.wind:g}")  # fmt: skip
+    note = (
+        f"{why} and {calm} reached the goal unpushed: the expert set is the {len(chosen)} shortest "
+        f"({cut} steps or fewer) of the {at_goal} trajectories that reached the goal, wind pushes "
+        f"included, learned on the world with wind {learn_world.wind:g}"
+    )
     return chosen, dict(info, rule="relaxed: goal, shortest observed", note=note), learn_world
 
 
@@ -403,10 +442,20 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[Results, dict[str
     grid = eirl.GridMap.load(DEFAULTS["map"])
     world = eirl.GridWorld(grid)
     seed = args.seed
-    bonn = args.bonn if args.bonn is not None else (Path(os.environ["EIRL_BONN_DIR"]) if os.environ.get("EIRL_BONN_DIR") else None)
+    bonn = (
+        args.bonn
+        if args.bonn is not None
+        else (Path(os.environ["EIRL_BONN_DIR"]) if os.environ.get("EIRL_BONN_DIR") else None)
+    )
     irl = getattr(args, "irl", DEFAULTS["irl"])
     settings: dict[str, Any] = dict(
-        DEFAULTS, wind=args.wind, seed=seed, episodes=args.episodes, rollouts=args.rollouts, votes=args.votes, irl=irl,
+        DEFAULTS,
+        wind=args.wind,
+        seed=seed,
+        episodes=args.episodes,
+        rollouts=args.rollouts,
+        votes=args.votes,
+        irl=irl,
         vote_mode=getattr(args, "vote_mode", DEFAULTS["vote_mode"]),
     )
     settings["q_learning"] = stages.q_settings(args.episodes, seed)
@@ -471,7 +520,11 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[Results, dict[str
         method_settings[eirl_key(lam)] = {"kind": "EIRL Q-learning on R = wᵀφ", "lam": lam, "q_learning": qs}
     log(f"Q-learning on the shaped reward {stages.SHAPED} ({args.episodes} episodes)")
     policies["q_learning"] = stages.plan_shaped(grid, qs)
-    method_settings["q_learning"] = {"kind": "Q-learning on the shaped reward", "reward": stages.SHAPED, "q_learning": qs}
+    method_settings["q_learning"] = {
+        "kind": "Q-learning on the shaped reward",
+        "reward": stages.SHAPED,
+        "q_learning": qs,
+    }
     policies["astar"] = stages.plan_astar(grid)
     method_settings["astar"] = {"kind": "A*: Manhattan heuristic, holes as walls, unit cost, order LDRU, closed loop"}
     log("risk-neutral control: the same pipeline with operators whose risk penalty is 0")
@@ -483,19 +536,32 @@ def pipeline(args: argparse.Namespace, log: Progress) -> tuple[Results, dict[str
         log(f"risk-neutral control: {neutral_info['note']}")
     results["risk_neutral_control"] = neutral_info
 
-    log(f"evaluating {len(policies)} policies under wind {', '.join(f'{w:g}' for w in DEFAULTS['winds'])} "
-        f"(exact and {args.rollouts} rollouts)")  # fmt: skip
-    evaluated = {key: stages.evaluate_policy(grid, pol, DEFAULTS["winds"], args.rollouts, seed) for key, pol in policies.items()}
+    log(
+        f"evaluating {len(policies)} policies under wind {', '.join(f'{w:g}' for w in DEFAULTS['winds'])} "
+        f"(exact and {args.rollouts} rollouts)"
+    )
+    evaluated = {
+        key: stages.evaluate_policy(grid, pol, DEFAULTS["winds"], args.rollouts, seed) for key, pol in policies.items()
+    }
     base = evaluated["q_learning"]
     methods: dict[str, MethodResult] = {}
     for key, ev in evaluated.items():
         both = ev["greedy"]["reached_goal"] and base["greedy"]["reached_goal"]
         red = RiskReduction(
             greedy=reduction(base["greedy"]["risk"], ev["greedy"]["risk"]) if both else None,
-            wind={w: reduction(base["wind"][w]["exact"]["mean_risk"], e["exact"]["mean_risk"]) for w, e in ev["wind"].items()},
+            wind={
+                w: reduction(base["wind"][w]["exact"]["mean_risk"], e["exact"]["mean_risk"])
+                for w, e in ev["wind"].items()
+            },
         )
-        methods[key] = MethodResult(label=LABELS[key], settings=method_settings[key], policy=policies[key].tolist(),
-                                    greedy=ev["greedy"], wind=ev["wind"], risk_reduction_vs_q_learning_pct=red)  # fmt: skip
+        methods[key] = MethodResult(
+            label=LABELS[key],
+            settings=method_settings[key],
+            policy=policies[key].tolist(),
+            greedy=ev["greedy"],
+            wind=ev["wind"],
+            risk_reduction_vs_q_learning_pct=red,
+        )
     results["methods"] = methods
     log(f"the map in context: A* over the 24 move orders, shaped Q-learning over {SHAPED_SEEDS} seeds")
     results["context"] = map_context(grid, qs)
@@ -537,7 +603,13 @@ def risk_neutral_control(
         channel, info = "perfect", {"kind": "perfect", "votes": 1}
     else:
         channel, info = build_channel(
-            args.channel, bonn, decoder_path, args.seed, log, args.votes, getattr(args, "vote_mode", DEFAULTS["vote_mode"])
+            args.channel,
+            bonn,
+            decoder_path,
+            args.seed,
+            log,
+            args.votes,
+            getattr(args, "vote_mode", DEFAULTS["vote_mode"]),
         )
     demos = eirl.simulate_operators(
         world,
@@ -559,7 +631,9 @@ def risk_neutral_control(
     ap = DEFAULTS["apprenticeship"]
     learned = stages.learn_reward(learn_world, qualified, ap["method"], ap["gamma"], ap["epsilon"], ap["max_iter"])
     lam = DEFAULTS["headline_lambda"]
-    policy = stages.plan_eirl(grid, np.asarray(learned["state_reward"]), stages.q_settings(args.episodes, args.seed), qualified, lam)
+    policy = stages.plan_eirl(
+        grid, np.asarray(learned["state_reward"]), stages.q_settings(args.episodes, args.seed), qualified, lam
+    )
     summary = demos_summary(grid, demos)
     return policy, {
         "kind": "control: EIRL Q-learning, the whole pipeline with operators of risk penalty 0",
@@ -589,8 +663,14 @@ def map_context(grid: eirl.GridMap, qs: dict[str, Any]) -> Context:
         settings = dict(qs, seed=int(qs["seed"]) + k)
         path = stages.greedy_path(world, stages.plan_shaped(grid, settings))
         reached = path[-1] in grid.goals
-        shaped.append({"seed": settings["seed"], "steps": len(path) - 1, "reached_goal": reached,
-                       "risk": eirl.path_risk(grid, path)})  # fmt: skip
+        shaped.append(
+            {
+                "seed": settings["seed"],
+                "steps": len(path) - 1,
+                "reached_goal": reached,
+                "risk": eirl.path_risk(grid, path),
+            }
+        )
 
     def spread(rows: list[dict[str, Any]]) -> Spread:
         risks = [r["risk"] for r in rows if r.get("reached_goal", True)]
@@ -619,8 +699,13 @@ def decoder_cv(decoder_path: Path | None) -> dict[str, Any] | None:
         if isinstance(m, dict) and isinstance(m.get("cv"), dict):
             tables = {p: v.get("table", {}) for p, v in m["cv"].items() if isinstance(v, dict)}
             rate = f"{eirl.Decoder.load(decoder_path).pruning_rate:g}"
-            return {"source": str(sweep), "task": m.get("task"), "command": m.get("command"), "tables": tables,
-                    "model_rate": rate}  # fmt: skip
+            return {
+                "source": str(sweep),
+                "task": m.get("task"),
+                "command": m.get("command"),
+                "tables": tables,
+                "model_rate": rate,
+            }
     metrics = eirl.Decoder.load(decoder_path).metrics
     cv = metrics.get("cv")
     if not isinstance(cv, dict) or not cv:

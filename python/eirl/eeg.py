@@ -273,9 +273,7 @@ def load_pool(decoder: Any, bonn: str | Path | None = None) -> Pool:
         if signals.shape != (len(ids), SAMPLES) or signals.dtype != np.int16:
             raise PoolError(f"the packaged EEG pool {path} has signals {signals.dtype} {signals.shape}")
         source = "packaged"
-    return Pool(
-        signals=signals.astype(np.float32), ids=ids, labels=labels, task=decoder.task, source=source
-    )
+    return Pool(signals=signals.astype(np.float32), ids=ids, labels=labels, task=decoder.task, source=source)
 
 
 def write_pool(decoder: Any, bonn: str | Path, out: str | Path) -> Path:

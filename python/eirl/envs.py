@@ -89,7 +89,7 @@ class WindyFrozenLakeEnv(gym.Env[Any, Any]):
         self,
         map_name: str = "8x8",
         desc: list[str] | None = None,
-        map: GridMap | None = None,  # noqa: A002 - the public keyword name
+        map: GridMap | None = None,
         is_slippery: bool = False,
         success_rate: float = 1.0 / 3.0,
         wind: float = 0.0,
@@ -108,9 +108,7 @@ class WindyFrozenLakeEnv(gym.Env[Any, Any]):
             map = GridMap.from_rows([str(r) for r in desc]) if desc is not None else GridMap.builtin(map_name)
         schedule = tuple(float(x) for x in reward_schedule)
         if len(schedule) != 3:
-            raise InvalidInputError(
-                f"reward_schedule {reward_schedule!r} must have three values: (goal, hole, frozen)"
-            )
+            raise InvalidInputError(f"reward_schedule {reward_schedule!r} must have three values: (goal, hole, frozen)")
         self.world = GridWorld(
             map,
             is_slippery=is_slippery,
@@ -163,12 +161,10 @@ class WindyFrozenLakeEnv(gym.Env[Any, Any]):
             self.render()
         return self.s, float(reward), bool(terminated), bool(truncated), dict(info)
 
-    def render(self) -> Any:  # noqa: ANN401 - str, an array or None by render mode
+    def render(self) -> Any:
         """Renders according to ``render_mode``: text, an RGB array, or a pygame window."""
         if self.render_mode is None:
-            gym.logger.warn(
-                "calling render() without a render_mode; pass render_mode='ansi', 'rgb_array' or 'human'"
-            )
+            gym.logger.warn("calling render() without a render_mode; pass render_mode='ansi', 'rgb_array' or 'human'")
             return None
         if self.render_mode == "ansi":
             return self._render_text()

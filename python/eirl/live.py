@@ -30,9 +30,13 @@ _SCHEMAS = {
         {
             "type": "object",
             "properties": {
-                "index": {"type": "integer"}, "end": {"type": "integer"}, "window_class": {"type": "integer"},
-                "logits": {"type": "array", "items": {"type": "number"}}, "command": {"type": ["integer", "null"]},
-                "decode_us": {"type": "number"}, "latency_us": {"type": "number"},
+                "index": {"type": "integer"},
+                "end": {"type": "integer"},
+                "window_class": {"type": "integer"},
+                "logits": {"type": "array", "items": {"type": "number"}},
+                "command": {"type": ["integer", "null"]},
+                "decode_us": {"type": "number"},
+                "latency_us": {"type": "number"},
             },
         },
     ),
@@ -41,14 +45,18 @@ _SCHEMAS = {
         {
             "type": "object",
             "properties": {
-                "rows": {"type": "integer"}, "cols": {"type": "integer"},
-                "tiles": {"type": "array", "items": {"type": "string"}}, "agent": {"type": "integer"},
-                "path": {"type": "array", "items": {"type": "integer"}}, "trial": {"type": "integer"},
-                "step": {"type": "integer"}, "screen": {"type": "string"},
+                "rows": {"type": "integer"},
+                "cols": {"type": "integer"},
+                "tiles": {"type": "array", "items": {"type": "string"}},
+                "agent": {"type": "integer"},
+                "path": {"type": "array", "items": {"type": "integer"}},
+                "trial": {"type": "integer"},
+                "step": {"type": "integer"},
+                "screen": {"type": "string"},
             },
         },
     ),
-}  # fmt: skip
+}
 
 
 class LiveError(ValueError):
@@ -105,11 +113,15 @@ class LiveView:
         grid = session.world.map
         tiles = [grid.tile(s) for s in range(grid.rows * grid.cols)]
         msg = {
-            "rows": grid.rows, "cols": grid.cols,
+            "rows": grid.rows,
+            "cols": grid.cols,
             "tiles": ["".join(tiles[r * grid.cols : (r + 1) * grid.cols]) for r in range(grid.rows)],
-            "agent": session.state, "path": list(session.path), "trial": session.trial, "step": len(session.steps),
+            "agent": session.state,
+            "path": list(session.path),
+            "trial": session.trial,
+            "step": len(session.steps),
             "screen": session.frame(False),
-        }  # fmt: skip
+        }
         self.channels["/eirl/grid"].log(msg, log_time=self._time(sample))
 
     def close(self) -> None:

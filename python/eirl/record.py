@@ -36,10 +36,19 @@ from . import eeg
 LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
 #: Key bytes (after decoding escape sequences) → action.
 KEYS: dict[str, int] = {
-    "left": LEFT, "down": DOWN, "right": RIGHT, "up": UP,
-    "h": LEFT, "j": DOWN, "k": UP, "l": RIGHT,
-    "a": LEFT, "s": DOWN, "d": RIGHT, "w": UP,
-}  # fmt: skip
+    "left": LEFT,
+    "down": DOWN,
+    "right": RIGHT,
+    "up": UP,
+    "h": LEFT,
+    "j": DOWN,
+    "k": UP,
+    "l": RIGHT,
+    "a": LEFT,
+    "s": DOWN,
+    "d": RIGHT,
+    "w": UP,
+}
 #: Arrow escape sequences (normal and application cursor mode) → key name.
 ARROWS = {b"A": "up", b"B": "down", b"C": "right", b"D": "left"}
 ARROW_GLYPH = {LEFT: "←", DOWN: "↓", RIGHT: "→", UP: "↑"}
@@ -200,8 +209,12 @@ class Session:
             tile = self.world.map.tile(s_next)
             outcome = "reached the goal" if tile == "G" else "fell into a hole" if tile == "H" else "ran out of steps"
             self.message = f"trial {self.trial + 1} {outcome} in {len(self.steps)} steps"
-            meta = {"operator": self.operator, "trial": self.trial, "wind": self.world.wind,
-                    "seed": self.seed + self.trial}  # fmt: skip
+            meta = {
+                "operator": self.operator,
+                "trial": self.trial,
+                "wind": self.world.wind,
+                "seed": self.seed + self.trial,
+            }
             self.finished.append((meta, self.steps))
             if self.done:
                 self.steps = []
@@ -226,6 +239,7 @@ class Session:
 
 
 # ---- saving ------------------------------------------------------------------------------------
+
 
 def save(
     trials: list[tuple[dict[str, Any], list[dict[str, Any]]]], world: eirl.GridWorld, out: Path
@@ -252,10 +266,22 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--wind", type=float, default=0.0, help="wind probability per step (default 0)")
     p.add_argument("--seed", type=int, default=0, help="seed of trial 0; trial i uses seed + i (default 0)")
     p.add_argument("--out", type=Path, default=Path("demos.mcap"), help="MCAP file to write (default demos.mcap)")
-    p.add_argument("--decoder", type=Path, help="route every key through this decoder model, on its held-out EEG ('shipped': the one shipped with eirl)")
-    p.add_argument("--bonn", type=Path, help="read --decoder's held-out recordings from this Bonn folder (default: $EIRL_BONN_DIR, else the pool shipped with eirl)")
-    p.add_argument("--votes", type=int, default=1,
-                   help="with --decoder: EEG windows decoded per key, the plurality class executed (default 1)")  # fmt: skip
+    p.add_argument(
+        "--decoder",
+        type=Path,
+        help="route every key through this decoder model, on its held-out EEG ('shipped': the one shipped with eirl)",
+    )
+    p.add_argument(
+        "--bonn",
+        type=Path,
+        help="read --decoder's held-out recordings from this Bonn folder (default: $EIRL_BONN_DIR, else the pool shipped with eirl)",
+    )
+    p.add_argument(
+        "--votes",
+        type=int,
+        default=1,
+        help="with --decoder: EEG windows decoded per key, the plurality class executed (default 1)",
+    )
     p.add_argument("--operator", default="human", help="operator name stored with each trial (default human)")
     p.add_argument("--trials", type=int, help="stop after this many finished trials (default: until q)")
     p.set_defaults(func=run)

@@ -106,7 +106,7 @@ def fig_wind(path: Path, methods: dict[str, MethodResult]) -> None:
     """Success rate and mean risk against wind per method (lines: exact; markers: Monte-Carlo)."""
     plt = _plt()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
-    for key, m in methods.items():
+    for m in methods.values():
         winds = sorted(m["wind"], key=float)
         x = [float(w) for w in winds]
         for ax, field in ((a1, "success_rate"), (a2, "mean_risk")):
@@ -174,8 +174,10 @@ def claims(results: Results) -> list[str]:
             out.append(f"Q-learning's greedy path does not reach the goal; {m['label']} is not compared with it.")
             continue
         if key == "eirl_lam1":
-            out.append(f"{m['label']}: λ = 1 follows the experts wherever they went, so it copies them by construction "
-                       "and is no evidence of a learned reward.")  # fmt: skip
+            out.append(
+                f"{m['label']}: λ = 1 follows the experts wherever they went, so it copies them by construction "
+                "and is no evidence of a learned reward."
+            )
             continue
         red = m["risk_reduction_vs_q_learning_pct"]["greedy"]
         verdict = "more than half" if red is not None and red > 50 else "not more than half"
@@ -214,12 +216,15 @@ def context_claims(results: Results) -> list[str]:
         g = rn["greedy"]
         s = rn["settings"]
         verdict = (
-            "does not reach the goal" if not g["reached_goal"]
-            else f"takes a path of R = {g['risk']:g}" + (
-                " — as safe as the headline, so this map cannot tell learning from set-up" if g["risk"] <= head["risk"]
+            "does not reach the goal"
+            if not g["reached_goal"]
+            else f"takes a path of R = {g['risk']:g}"
+            + (
+                " — as safe as the headline, so this map cannot tell learning from set-up"
+                if g["risk"] <= head["risk"]
                 else f", riskier than the headline's R = {head['risk']:g}: the safety comes from the operators' preference"
             )
-        )  # fmt: skip
+        )
         out.append(
             f"Risk-neutral control (operators with risk penalty 0, whose demonstrations have mean R = "
             f"{s['mean_demo_risk']:.1f}): the same pipeline {verdict}."
@@ -258,24 +263,50 @@ def table3(results: Results) -> tuple[list[Block], list[Block]]:
     rows = []
     for m in ms.values():
         g = m["greedy"]
-        rows.append([m["label"] + ("" if g["reached_goal"] else " (no goal)"), str(g["steps"]), f"{g['risk']:g}",
-                     fmt(g["risk_per_cell"]), pct(m["risk_reduction_vs_q_learning_pct"]["greedy"])])  # fmt: skip
+        rows.append(
+            [
+                m["label"] + ("" if g["reached_goal"] else " (no goal)"),
+                str(g["steps"]),
+                f"{g['risk']:g}",
+                fmt(g["risk_per_cell"]),
+                pct(m["risk_reduction_vs_q_learning_pct"]["greedy"]),
+            ]
+        )
     ctx = results.get("context")
     if ctx:
-        for key, label in (("astar_orders", "A*, all 24 move orders"), ("shaped_q_seeds", "Q-learning (shaped), seeds")):
+        for key, label in (
+            ("astar_orders", "A*, all 24 move orders"),
+            ("shaped_q_seeds", "Q-learning (shaped), seeds"),
+        ):
             c = ctx[key]  # type: ignore[literal-required]
             if c["mean"] is None:
                 continue
             steps = sorted({r["steps"] for r in c["runs"]})
-            rows.append([f"{label} ({len(c['runs'])} runs): min / mean / max", "/".join(map(str, steps)),
-                         f"{c['min']:g} / {c['mean']:.1f} / {c['max']:g}", "", ""])  # fmt: skip
+            rows.append(
+                [
+                    f"{label} ({len(c['runs'])} runs): min / mean / max",
+                    "/".join(map(str, steps)),
+                    f"{c['min']:g} / {c['mean']:.1f} / {c['max']:g}",
+                    "",
+                    "",
+                ]
+            )
     wind_rows = []
     for m in ms.values():
         for w in winds:
             x = m["wind"][w]["exact"]
             red = m["risk_reduction_vs_q_learning_pct"]["wind"].get(w)
-            wind_rows.append([m["label"], w, fmt(x["success_rate"]), fmt(x["hole_rate"]), fmt(x["mean_steps"], 2),
-                              fmt(x["mean_risk"], 2), pct(red)])  # fmt: skip
+            wind_rows.append(
+                [
+                    m["label"],
+                    w,
+                    fmt(x["success_rate"]),
+                    fmt(x["hole_rate"]),
+                    fmt(x["mean_steps"], 2),
+                    fmt(x["mean_risk"], 2),
+                    pct(red),
+                ]
+            )
     exact: list[Block] = [
         ("h3", "Table 3a — greedy path on the wind-free map"),
         ("table", ["method", "steps", "R", "R/cell", "R vs Q-learning"], rows),
@@ -289,9 +320,20 @@ def table3(results: Results) -> tuple[list[Block], list[Block]]:
             mc = entry.get("monte_carlo")
             if mc is None:
                 continue
-            mc_rows.append([m["label"], w, str(mc["rollouts"]), str(mc["seed"]), fmt(mc["success_rate"], 4),
-                            fmt(mc["success_se"], 4), fmt(mc["hole_rate"], 4), fmt(mc["mean_steps"], 2),
-                            fmt(mc["mean_risk"], 2), fmt(mc["risk_se"], 2)])  # fmt: skip
+            mc_rows.append(
+                [
+                    m["label"],
+                    w,
+                    str(mc["rollouts"]),
+                    str(mc["seed"]),
+                    fmt(mc["success_rate"], 4),
+                    fmt(mc["success_se"], 4),
+                    fmt(mc["hole_rate"], 4),
+                    fmt(mc["mean_steps"], 2),
+                    fmt(mc["mean_risk"], 2),
+                    fmt(mc["risk_se"], 2),
+                ]
+            )
     mc_blocks: list[Block] = [("table", mc_head, mc_rows)] if mc_rows else [("p", "No Monte-Carlo rollouts were run.")]
     return exact, mc_blocks
 
@@ -310,8 +352,11 @@ def table2(results: Results) -> list[Block]:
             if ch != "H":
                 counts[level] = counts.get(level, 0) + 1
     legend = [[str(k), str(2 * k), str(v)] for k, v in sorted(counts.items())]
-    return [("table", head, body), ("p", "Risk level = holes among the 4 neighbours; risk value = 2 × level:"),
-            ("table", ["level", "value", "cells"], legend)]  # fmt: skip
+    return [
+        ("table", head, body),
+        ("p", "Risk level = holes among the 4 neighbours; risk value = 2 × level:"),
+        ("table", ["level", "value", "cells"], legend),
+    ]
 
 
 def table1(cv: dict[str, Any] | None) -> list[Block]:
@@ -347,16 +392,37 @@ def irl_blocks(results: Results) -> list[Block]:
     names = {"max-margin": "max-margin", "mce": "MCE IRL"}
     return [
         ("h2", "IRL methods side by side"),
-        ("p", f"Maximum-causal-entropy IRL (L-BFGS on the MCE dual, γ = {mce['gamma']}, L2 {mce['l2']:g}) "
-              f"ended **{mce['status']}** after {mce['iterations']} iterations with gradient norm "
-              f"{mce['grad_norm']:.3g}; its reward drives the EIRL planners below. Greedy paths are on the "
-              "wind-free map."),  # fmt: skip
-        ("table", ["feature", "w (max-margin)", "w (MCE)", "μ_E"],
-         [[n, f"{a:+.4f}", f"{b:+.4f}", f"{m:.4f}"]
-          for n, a, b, m in zip(ap["features"], ap["w"], mce["w"], ap["mu_expert"])]),  # fmt: skip
-        ("table", ["method", "status", "iterations", "‖μ_E − μ‖", "greedy steps", "greedy risk", "reached goal"],
-         [[names[k], c["status"], str(c["iterations"]), f"{c['distance']:.3g}", str(c["steps"]),
-           f"{c['risk']:g}", "yes" if c["reached_goal"] else "no"] for k, c in cmp.items()]),  # fmt: skip
+        (
+            "p",
+            f"Maximum-causal-entropy IRL (L-BFGS on the MCE dual, γ = {mce['gamma']}, L2 {mce['l2']:g}) "
+            f"ended **{mce['status']}** after {mce['iterations']} iterations with gradient norm "
+            f"{mce['grad_norm']:.3g}; its reward drives the EIRL planners below. Greedy paths are on the "
+            "wind-free map.",
+        ),
+        (
+            "table",
+            ["feature", "w (max-margin)", "w (MCE)", "μ_E"],
+            [
+                [n, f"{a:+.4f}", f"{b:+.4f}", f"{m:.4f}"]
+                for n, a, b, m in zip(ap["features"], ap["w"], mce["w"], ap["mu_expert"])
+            ],
+        ),
+        (
+            "table",
+            ["method", "status", "iterations", "‖μ_E − μ‖", "greedy steps", "greedy risk", "reached goal"],
+            [
+                [
+                    names[k],
+                    c["status"],
+                    str(c["iterations"]),
+                    f"{c['distance']:.3g}",
+                    str(c["steps"]),
+                    f"{c['risk']:g}",
+                    "yes" if c["reached_goal"] else "no",
+                ]
+                for k, c in cmp.items()
+            ],
+        ),
     ]
 
 
@@ -381,68 +447,113 @@ def blocks(results: Results, grid: eirl.GridMap, figures: dict[str, str]) -> lis
         ("h1", "EIRL demo report"),
         ("p", headline(results)),
         figure("paths.png"),
-        ("p", f"eirl {results['eirl_version']}, seed {s['seed']}, map {s['map']}, trial wind {s['wind']:g}, "
-              f"{s['episodes']} Q-learning episodes, {s['rollouts']} Monte-Carlo rollouts per wind level; "
-              f"pipeline time {results.get('seconds_pipeline', 0.0):.2f} s."),  # fmt: skip
+        (
+            "p",
+            f"eirl {results['eirl_version']}, seed {s['seed']}, map {s['map']}, trial wind {s['wind']:g}, "
+            f"{s['episodes']} Q-learning episodes, {s['rollouts']} Monte-Carlo rollouts per wind level; "
+            f"pipeline time {results.get('seconds_pipeline', 0.0):.2f} s.",
+        ),
         ("p", f"**Command channel: {ch['kind']}.** {ch['note']}."),
     ]
     if "matrix" in ch:
         names = ch.get("decoder", {}).get("class_names") or [str(i) for i in range(len(ch["matrix"]))]
-        out.append(("p", "The confusion channel's matrix (row: the intended action's class; column: the decoded "
-                         f"class; cross-validation protocol {ch.get('protocol') or 'unknown'}):"))  # fmt: skip
-        out.append(("table", ["class", *[str(j) for j in range(len(names))]],
-                    [[f"{i}: {n}", *[f"{p:.2f}" for p in row]] for i, (n, row) in enumerate(zip(names, ch["matrix"]))]))  # fmt: skip
+        out.append(
+            (
+                "p",
+                "The confusion channel's matrix (row: the intended action's class; column: the decoded "
+                f"class; cross-validation protocol {ch.get('protocol') or 'unknown'}):",
+            )
+        )
+        out.append(
+            (
+                "table",
+                ["class", *[str(j) for j in range(len(names))]],
+                [[f"{i}: {n}", *[f"{p:.2f}" for p in row]] for i, (n, row) in enumerate(zip(names, ch["matrix"]))],
+            )
+        )
     if "pool_accuracy" in ch:
-        out.append(("p", f"The decoder classified {100 * ch['pool_accuracy']:.1f} % of the {ch['windows']} non-overlapping "
-                         "windows of its held-out pool correctly."))  # fmt: skip
+        out.append(
+            (
+                "p",
+                f"The decoder classified {100 * ch['pool_accuracy']:.1f} % of the {ch['windows']} non-overlapping "
+                "windows of its held-out pool correctly.",
+            )
+        )
     if "votes" in ch:
         votes = ch["votes"]
-        text = (f"Each command is decided by a plurality vote over {votes} decoded window(s) "
-                "(evidence accumulation, as P300 spellers average repetitions; 1 = the paper's one window per command).")  # fmt: skip
+        text = (
+            f"Each command is decided by a plurality vote over {votes} decoded window(s) "
+            "(evidence accumulation, as P300 spellers average repetitions; 1 = the paper's one window per command)."
+        )
         ea = ch.get("expected_accuracy")
         if ea:
-            basis = ("exactly, over every recording and start the channel can pick" if ch.get("vote_mode") == "consecutive"
-                     else f"from the {'pool' if ch['kind'] == 'decoder' else 'confusion channel'}'s confusion matrix")  # fmt: skip
-            text += (f" Computed {basis}, the per-command accuracy (executed = intended, "
-                     f"mean over the four actions) is {100 * ea['one_window_mean']:.1f} % with one window and "
-                     f"{100 * ea['mean']:.1f} % with {votes} (per action: "
-                     + ", ".join(f"{100 * x:.1f} %" for x in ea["per_action"]) + ").")  # fmt: skip
+            basis = (
+                "exactly, over every recording and start the channel can pick"
+                if ch.get("vote_mode") == "consecutive"
+                else f"from the {'pool' if ch['kind'] == 'decoder' else 'confusion channel'}'s confusion matrix"
+            )
+            text += (
+                f" Computed {basis}, the per-command accuracy (executed = intended, "
+                f"mean over the four actions) is {100 * ea['one_window_mean']:.1f} % with one window and "
+                f"{100 * ea['mean']:.1f} % with {votes} (per action: "
+                + ", ".join(f"{100 * x:.1f} %" for x in ea["per_action"])
+                + ")."
+            )
             modes = ea.get("by_vote_mode")
             if modes and votes > 1:
-                text += (f" With {votes} votes over consecutive windows of one recording (as an online decoder votes) "
-                         f"it is {100 * modes['consecutive']:.1f} %; over independently picked windows "
-                         f"{100 * modes['independent']:.1f} % (this run: {ch.get('vote_mode')}).")  # fmt: skip
+                text += (
+                    f" With {votes} votes over consecutive windows of one recording (as an online decoder votes) "
+                    f"it is {100 * modes['consecutive']:.1f} %; over independently picked windows "
+                    f"{100 * modes['independent']:.1f} % (this run: {ch.get('vote_mode')})."
+                )
         out.append(("p", text))
     if ch.get("executed", {}).get("rate") is not None:
         e = ch["executed"]
-        out.append(("p", f"During the trials {e['misdecoded']} of {e['steps']} commands "
-                         f"({100 * e['rate']:.1f} %) executed an action other than the intended one "
-                         f"(measured per-command accuracy {100 * (1 - e['rate']):.1f} %)."))  # fmt: skip
+        out.append(
+            (
+                "p",
+                f"During the trials {e['misdecoded']} of {e['steps']} commands "
+                f"({100 * e['rate']:.1f} %) executed an action other than the intended one "
+                f"(measured per-command accuracy {100 * (1 - e['rate']):.1f} %).",
+            )
+        )
     out += [("h2", "Claims, checked on this run"), ("ul", claims(results))]
     out += [("h2", "Table 2 — risk levels of the map"), *table2(results)]
     out += [
         ("h2", "Demonstrations and qualification"),
-        ("p", f"{d['trajectories']} trajectories ({d['source']}): {d['reached_goal']} reached the goal, "
-              f"{d['wind_pushed']} were pushed by wind; mean {d['mean_steps']:.2f} steps, mean risk {d['mean_risk']:.2f}. "
-              f"{q['strict']} met the qualification rule (goal, no wind push, shortest length); the expert set "
-              f"({q['rule']}) has {q['trajectories']} trajectories: mean {q['mean_steps']:.2f} steps, "
-              f"mean risk {q['mean_risk']:.2f}." + (f" Note: {q['note']}." if q.get("note") else "")),  # fmt: skip
+        (
+            "p",
+            f"{d['trajectories']} trajectories ({d['source']}): {d['reached_goal']} reached the goal, "
+            f"{d['wind_pushed']} were pushed by wind; mean {d['mean_steps']:.2f} steps, mean risk {d['mean_risk']:.2f}. "
+            f"{q['strict']} met the qualification rule (goal, no wind push, shortest length); the expert set "
+            f"({q['rule']}) has {q['trajectories']} trajectories: mean {q['mean_steps']:.2f} steps, "
+            f"mean risk {q['mean_risk']:.2f}." + (f" Note: {q['note']}." if q.get("note") else ""),
+        ),
         ("h2", "Apprenticeship learning"),
-        ("p", f"{ap['method']} on {ap['demonstrations']} qualified trajectories, γ = {ap['gamma']}, ε = {ap['epsilon']}: "
-              f"status **{ap['status']}** after {ap['iterations']} iterations, last margin t = {ap['margins'][-1]:.3g}, "
-              f"‖μ_E − μ‖ = {ap['distance']:.3g}."),  # fmt: skip
-        ("table", ["feature", "w", "μ_E"],
-         [[n, f"{w:+.4f}", f"{m:.4f}"] for n, w, m in zip(ap["features"], ap["w"], ap["mu_expert"])]),  # fmt: skip
+        (
+            "p",
+            f"{ap['method']} on {ap['demonstrations']} qualified trajectories, γ = {ap['gamma']}, ε = {ap['epsilon']}: "
+            f"status **{ap['status']}** after {ap['iterations']} iterations, last margin t = {ap['margins'][-1]:.3g}, "
+            f"‖μ_E − μ‖ = {ap['distance']:.3g}.",
+        ),
+        (
+            "table",
+            ["feature", "w", "μ_E"],
+            [[n, f"{w:+.4f}", f"{m:.4f}"] for n, w, m in zip(ap["features"], ap["w"], ap["mu_expert"])],
+        ),
     ]
     if "irl_comparison" in results:
         out += irl_blocks(results)
     exact, mc = table3(results)
     out += [
         ("h2", "Table 3 — method comparison"),
-        ("p", "Greedy path on the wind-free map (steps, risk R, R per cell, risk reduction against "
-              "Q-learning on the shaped reward) and, under wind, success rate, hole rate, mean steps and "
-              "mean risk computed exactly (absorbing Markov chain), with the mean risk's reduction against "
-              "Q-learning. The same from seeded Monte-Carlo rollouts closes the report."),  # fmt: skip
+        (
+            "p",
+            "Greedy path on the wind-free map (steps, risk R, R per cell, risk reduction against "
+            "Q-learning on the shaped reward) and, under wind, success rate, hole rate, mean steps and "
+            "mean risk computed exactly (absorbing Markov chain), with the mean risk's reduction against "
+            "Q-learning. The same from seeded Monte-Carlo rollouts closes the report.",
+        ),
         *exact,
         ("h2", "Table 1 — the decoder's cross-validation"),
         *table1(results.get("decoder_cv")),
@@ -453,14 +564,24 @@ def blocks(results: Results, grid: eirl.GridMap, figures: dict[str, str]) -> lis
     out.append(("h2", "Greedy paths"))
     for m in results["methods"].values():
         out.append(("pre", f"{m['label']}:\n" + grid.render(path=m["greedy"]["path"], color=False)))
-    files = ["results.json", "report.md", "report.html", *sorted(k for k in figures if not k.startswith("_")),
-             d["file"], q["file"], f"{results['rollouts']['folder']}/<method>.mcap"]  # fmt: skip
+    files = [
+        "results.json",
+        "report.md",
+        "report.html",
+        *sorted(k for k in figures if not k.startswith("_")),
+        d["file"],
+        q["file"],
+        f"{results['rollouts']['folder']}/<method>.mcap",
+    ]
     r = results["rollouts"]
     out += [
         ("h2", "Files"),
-        ("p", f"MCAP files (open in Foxglove or the Python `mcap` package): all demonstrations, the qualified "
-              f"ones, and {r['per_method']} evaluation rollouts per method under wind {r['wind']:g} "
-              f"(seeds {r['seeds'][0]}…{r['seeds'][-1]})."),  # fmt: skip
+        (
+            "p",
+            f"MCAP files (open in Foxglove or the Python `mcap` package): all demonstrations, the qualified "
+            f"ones, and {r['per_method']} evaluation rollouts per method under wind {r['wind']:g} "
+            f"(seeds {r['seeds'][0]}…{r['seeds'][-1]}).",
+        ),
         ("ul", [f"`{f}`" for f in files]),
         ("h2", "Table 3 under wind, from seeded Monte-Carlo rollouts"),
         *mc,
@@ -519,8 +640,10 @@ def to_html(bl: list[Block], folder: Path, title: str = "EIRL demo report") -> s
             body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>")
         elif kind == "img":
             data = base64.b64encode((folder / b[1]).read_bytes()).decode("ascii")
-            body.append(f'<figure><img alt="{html.escape(b[2])}" src="data:image/png;base64,{data}">'
-                        f"<figcaption>{html.escape(b[2])}</figcaption></figure>")  # fmt: skip
+            body.append(
+                f'<figure><img alt="{html.escape(b[2])}" src="data:image/png;base64,{data}">'
+                f"<figcaption>{html.escape(b[2])}</figcaption></figure>"
+            )
         elif kind == "pre":
             body.append(f"<pre>{html.escape(b[1])}</pre>")
     style = (
@@ -530,7 +653,7 @@ def to_html(bl: list[Block], folder: Path, title: str = "EIRL demo report") -> s
         "pre{background:#f6f6f6;padding:.5em;display:inline-block;margin:.3em 1em .3em 0}img{max-width:100%}"
     )
     return (
-        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>' + html.escape(title) + '</title>'
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>' + html.escape(title) + "</title>"
         f"<style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
     )
 
@@ -562,12 +685,17 @@ def write(folder: Path, results: Results, grid: eirl.GridMap) -> None:
 def summary_lines(results: Results) -> list[str]:
     """A short plain-text Table 3 for the terminal."""
     ms = results["methods"]
-    head = f"{'method':<22}{'steps':>6}{'R':>6}{'R/cell':>8}{'vs Q':>9}" + "".join(f"{'succ@' + w:>10}" for w in TABLE_WINDS)
+    head = f"{'method':<22}{'steps':>6}{'R':>6}{'R/cell':>8}{'vs Q':>9}" + "".join(
+        f"{'succ@' + w:>10}" for w in TABLE_WINDS
+    )
     ch = results["channel"]
     lines = [f"channel: {ch['kind']} — {ch['note']}"]
     if "votes" in ch:
         acc = ch.get("executed", {}).get("accuracy")
-        lines.append(f"votes per command: {ch['votes']}" + (f", measured per-command accuracy {100 * acc:.1f} %" if acc is not None else ""))
+        lines.append(
+            f"votes per command: {ch['votes']}"
+            + (f", measured per-command accuracy {100 * acc:.1f} %" if acc is not None else "")
+        )
     lines += [head, "-" * len(head)]
     for m in ms.values():
         g = m["greedy"]

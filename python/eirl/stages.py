@@ -181,9 +181,7 @@ def check_out_dir(out: Path, force: bool = False) -> Path:
         if not out.is_dir() or out.is_symlink():
             raise OutputExistsError(f"output {out} exists and is not a folder: choose another --out")
         if Path.cwd().resolve().is_relative_to(out.resolve()):
-            raise OutputExistsError(
-                f"output folder {out} is the current folder or holds it: choose another --out"
-            )
+            raise OutputExistsError(f"output folder {out} is the current folder or holds it: choose another --out")
         if not force and any(out.iterdir()) and not _written_by_eirl(out):
             raise OutputExistsError(
                 f"output folder {out} already holds files EIRL did not write: "
@@ -236,9 +234,7 @@ def add_out_args(p: argparse.ArgumentParser, default: str | None, what: str = "o
         p.add_argument("--out", type=Path, required=True, help=what)
     else:
         p.add_argument("--out", type=Path, default=Path(default), help=f"{what} (default {default})")
-    p.add_argument(
-        "--force", action="store_true", help="replace --out even if it holds files EIRL did not write"
-    )
+    p.add_argument("--force", action="store_true", help="replace --out even if it holds files EIRL did not write")
 
 
 # ---- planning --------------------------------------------------------------------------------
@@ -335,8 +331,9 @@ def evaluate_policy(
     world = eirl.GridWorld(grid)
     path = greedy_path(world, policy)
     risk = eirl.path_risk(grid, path)
-    greedy = Greedy(path=path, steps=len(path) - 1, reached_goal=path[-1] in grid.goals, risk=risk,
-                    risk_per_cell=risk / len(path))  # fmt: skip
+    greedy = Greedy(
+        path=path, steps=len(path) - 1, reached_goal=path[-1] in grid.goals, risk=risk, risk_per_cell=risk / len(path)
+    )
     out = PolicyEvaluation(greedy=greedy, wind={})
     for wind in winds:
         windy = world.with_wind(wind)
@@ -465,8 +462,12 @@ def add_parser(sub: Any) -> None:
     p.add_argument("demos", type=Path, help="demonstration set (MCAP, from eirl record or eirl demo)")
     _map_arg(p)
     add_out_args(p, "eirl-irl")
-    p.add_argument("--method", choices=("max-margin", "projection", "mce"), default="max-margin",
-                   help="apprenticeship learning (max-margin, projection) or maximum-causal-entropy IRL (mce)")  # fmt: skip
+    p.add_argument(
+        "--method",
+        choices=("max-margin", "projection", "mce"),
+        default="max-margin",
+        help="apprenticeship learning (max-margin, projection) or maximum-causal-entropy IRL (mce)",
+    )
     p.add_argument("--gamma", type=float, default=0.9)
     p.add_argument("--epsilon", type=float, default=1e-3, help="stop when the margin t <= epsilon")
     p.add_argument("--max-iter", type=count_arg(1), default=None, help="iteration cap (default 50; mce: 500)")
@@ -493,7 +494,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--weights", type=Path, help="weights.json (method eirl)")
     p.add_argument("--episodes", type=count_arg(1), default=Q_DEFAULTS["episodes"])
     p.add_argument("--winds", type=parse_winds, default=WINDS, help="wind levels (default 0,0.1,0.2,0.3)")
-    p.add_argument("--rollouts", type=count_arg(0), default=10_000, help="Monte-Carlo rollouts per wind (0: exact only)")
+    p.add_argument(
+        "--rollouts", type=count_arg(0), default=10_000, help="Monte-Carlo rollouts per wind (0: exact only)"
+    )
     p.add_argument("--seed", type=seed_arg, default=0)
     p.add_argument("--json", type=Path, help="also write the table as JSON here")
     p.set_defaults(func=run_evaluate)
@@ -533,8 +536,7 @@ def run_irl(args: argparse.Namespace) -> int:
         "",
         f"{len(used)} of {len(demos)} trajectories from `{args.demos}` "
         f"({'qualified' if not args.all else 'all'}), {args.method}, γ = {args.gamma}.",
-        f"Status **{rec['status']}** after {rec['iterations']} iterations; "
-        f"{stop}; ‖μ_E − μ‖ = {rec['distance']:.3g}.",
+        f"Status **{rec['status']}** after {rec['iterations']} iterations; {stop}; ‖μ_E − μ‖ = {rec['distance']:.3g}.",
         "",
         "| feature | w |",
         "|---|---|",

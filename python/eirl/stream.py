@@ -127,7 +127,8 @@ class LslSource:
         if not timeout > 0:
             raise StreamError(f"--timeout {timeout} must be positive")
         pylsl = _pylsl()
-        from pylsl.util import LostError, TimeoutError as LslTimeoutError
+        from pylsl.util import LostError
+        from pylsl.util import TimeoutError as LslTimeoutError
 
         self.pylsl, self.name, self.timeout, self.lost = pylsl, f"lsl:{name}", timeout, LostError
         found = pylsl.resolve_byprop("name", name, minimum=1, timeout=timeout)
@@ -249,9 +250,13 @@ def run_session(
             live.eeg(x, start)
         for d in made:
             rec: dict[str, Any] = {
-                "index": d.index, "end": d.end, "window_class": d.window_class,
-                "logits": [float(v) for v in d.logits], "command": d.command, "decode_us": d.decode_time * 1e6,
-            }  # fmt: skip
+                "index": d.index,
+                "end": d.end,
+                "window_class": d.window_class,
+                "logits": [float(v) for v in d.logits],
+                "command": d.command,
+                "decode_us": d.decode_time * 1e6,
+            }
             if now is not None and chunk.stamps is not None:
                 rec["latency_us"] = (now - float(chunk.stamps[d.end - 1 - start])) * 1e6
             decisions.append(rec)
@@ -272,9 +277,7 @@ def run_session(
 def save(result: StreamResult, world: eirl.GridWorld, out: Path, rate: float, meta: dict[str, str]) -> None:
     """Writes the session with the Rust MCAP writer (validated, atomically)."""
     trials = [{"meta": m, "steps": steps} for m, steps in result.session.finished]
-    eirl._eirl.save_stream_session(
-        out, world, json.dumps(trials), result.eeg, rate, json.dumps(result.decisions), meta
-    )
+    eirl._eirl.save_stream_session(out, world, json.dumps(trials), result.eeg, rate, json.dumps(result.decisions), meta)
 
 
 def latency_summary(decisions: list[dict[str, Any]]) -> str | None:
@@ -304,12 +307,15 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--decoder", type=Path, help="decoder model (default: $EIRL_DECODER or the shipped one)")
     p.add_argument("--hop", type=int, default=64, help="samples between decisions (default 64)")
     p.add_argument("--votes", type=int, default=1, help="decisions per command, plurality class (default 1)")
-    p.add_argument("--rate", type=float, default=BONN_RATE,
-                   help=f"sampling rate the decoder reads, Hz (default {BONN_RATE}, Bonn)")
-    p.add_argument("--realtime", action="store_true",
-                   help="replay: pace the samples at --rate (default: as fast as possible)")
-    p.add_argument("--timeout", type=float, default=5.0,
-                   help="lsl: seconds to resolve the stream and to wait for data (default 5)")
+    p.add_argument(
+        "--rate", type=float, default=BONN_RATE, help=f"sampling rate the decoder reads, Hz (default {BONN_RATE}, Bonn)"
+    )
+    p.add_argument(
+        "--realtime", action="store_true", help="replay: pace the samples at --rate (default: as fast as possible)"
+    )
+    p.add_argument(
+        "--timeout", type=float, default=5.0, help="lsl: seconds to resolve the stream and to wait for data (default 5)"
+    )
     p.add_argument("--channel", type=int, help="lsl: the channel to decode of a multi-channel stream")
     p.add_argument("--max-samples", type=int, help="stop after this many samples")
     p.add_argument("--map", default="8x8", help="8x8, 4x4, a file of S F H G rows, or random:SIZE:P:SEED")
@@ -319,8 +325,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--operator", default="stream", help="operator name stored with each trial (default stream)")
     p.add_argument("--out", type=Path, default=Path("session.mcap"), help="MCAP file to write (default session.mcap)")
     p.add_argument("--quiet", action="store_true", help="draw no view (only the closing summary)")
-    p.add_argument("--live", action="store_true",
-                   help="also serve the session to Foxglove over WebSocket (the live extra, foxglove-sdk)")
+    p.add_argument(
+        "--live",
+        action="store_true",
+        help="also serve the session to Foxglove over WebSocket (the live extra, foxglove-sdk)",
+    )
     p.add_argument("--live-host", default="127.0.0.1", help="--live: address to listen on (default 127.0.0.1)")
     p.add_argument("--live-port", type=int, default=8765, help="--live: port (default 8765; 0 picks a free one)")
     p.set_defaults(func=run)
@@ -329,8 +338,12 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace, stdout: TextIO | None = None) -> int:
     """Runs ``eirl stream``; returns the exit status."""
     stdout = stdout or sys.stdout
-    for name, value, low in (("--hop", args.hop, 1), ("--votes", args.votes, 1), ("--trials", args.trials, 1),
-                             ("--max-samples", args.max_samples, 1)):  # fmt: skip
+    for name, value, low in (
+        ("--hop", args.hop, 1),
+        ("--votes", args.votes, 1),
+        ("--trials", args.trials, 1),
+        ("--max-samples", args.max_samples, 1),
+    ):
         if value is not None and value < low:
             raise StreamError(f"{name} {value} must be at least {low}")
     if not (math.isfinite(args.rate) and args.rate > 0):
@@ -349,9 +362,14 @@ def run(args: argparse.Namespace, stdout: TextIO | None = None) -> int:
     world = eirl.GridWorld(eirl.GridMap.load(args.map), wind=args.wind)
     online = eirl.OnlineDecoder(decoder, hop=args.hop, votes=args.votes)
     session = record.Session(
-        world, record.Channel(votes=args.votes), args.operator, args.seed, args.trials,
-        title="eirl stream", help_line=f"source {args.source}, Ctrl-C stops (nothing is saved then)",
-    )  # fmt: skip
+        world,
+        record.Channel(votes=args.votes),
+        args.operator,
+        args.seed,
+        args.trials,
+        title="eirl stream",
+        help_line=f"source {args.source}, Ctrl-C stops (nothing is saved then)",
+    )
     live = None
     if args.live:
         from .live import LiveError, LiveView
@@ -360,14 +378,18 @@ def run(args: argparse.Namespace, stdout: TextIO | None = None) -> int:
             live = LiveView(args.rate, args.live_host, args.live_port)
         except LiveError as e:
             raise StreamError(str(e)) from None
-        print(f"eirl stream: live view at {live.url} (Foxglove: Open connection, Foxglove WebSocket)",
-              file=sys.stderr, flush=True)  # fmt: skip
+        print(
+            f"eirl stream: live view at {live.url} (Foxglove: Open connection, Foxglove WebSocket)",
+            file=sys.stderr,
+            flush=True,
+        )
     try:
         source = open_source(args.source, args.rate, args.realtime, args.timeout, args.channel)
         try:
             view = None if args.quiet else stdout
-            result = run_session(source, online, decoder.class_to_action, session, view, stdout.isatty(),
-                                 args.max_samples, live)  # fmt: skip
+            result = run_session(
+                source, online, decoder.class_to_action, session, view, stdout.isatty(), args.max_samples, live
+            )
         finally:
             source.close()
     finally:
@@ -385,4 +407,3 @@ def run(args: argparse.Namespace, stdout: TextIO | None = None) -> int:
     if summary:
         print(f"eirl stream: {summary}", file=sys.stderr)
     return 0
-

@@ -23,4 +23,5 @@ def __getattr__(name: str) -> Any:
         return getattr(model, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-__all__ = ["CLASS_NAMES", "SETS", "TASKS", "BonnError", "load_task", "SSGCNet", "graph_conv", "spectrum"]
+
+__all__ = ["CLASS_NAMES", "SETS", "TASKS", "BonnError", "SSGCNet", "graph_conv", "load_task", "spectrum"]

@@ -30,7 +30,7 @@ def kept_count(numel: int, rate: float) -> int:
     """
     if not 0.0 <= rate < 1.0:
         raise ValueError(f"pruning rate {rate} is outside [0, 1)")
-    return max(1, min(numel, int(round((1.0 - rate) * numel))))
+    return max(1, min(numel, round((1.0 - rate) * numel)))
 
 
 def top_mask(w: torch.Tensor, rate: float) -> torch.Tensor:

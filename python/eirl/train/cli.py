@@ -56,7 +56,9 @@ def recorded_command(argv: list[str]) -> str:
         else:
             out.append(arg)
     # shlex.join would quote the variable; it is the one word left for the shell to expand.
-    return " ".join("$EIRL_BONN_DIR" if a == "$EIRL_BONN_DIR" else shlex.quote(a) for a in ["eirl", "train-decoder", *out])
+    return " ".join(
+        "$EIRL_BONN_DIR" if a == "$EIRL_BONN_DIR" else shlex.quote(a) for a in ["eirl", "train-decoder", *out]
+    )
 
 
 def _own_argv(args: argparse.Namespace) -> list[str]:
@@ -102,9 +104,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--scaling", default="raw", choices=["raw", "standardize"])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=1, help="torch threads per process (default 1)")
-    p.add_argument(
-        "--jobs", type=int, default=1, help="worker processes for the CV folds (default 1; same numbers)"
-    )
+    p.add_argument("--jobs", type=int, default=1, help="worker processes for the CV folds (default 1; same numbers)")
     p.add_argument(
         "--executor",
         choices=["serial", "process", "ray"],
@@ -135,9 +135,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument(
-        "--force", action="store_true", help="replace --out even if it holds files EIRL did not write"
-    )
+    p.add_argument("--force", action="store_true", help="replace --out even if it holds files EIRL did not write")
     p.set_defaults(func=train_decoder)
     return p
 
@@ -208,10 +206,7 @@ def check_extra() -> None:
 
     missing = [m for m in TRAIN_MODULES if importlib.util.find_spec(m) is None]
     if missing:
-        raise ImportError(
-            f"needs the `train` extra ({', '.join(missing)} missing): "
-            "pip install 'eirl[train]'"
-        )
+        raise ImportError(f"needs the `train` extra ({', '.join(missing)} missing): pip install 'eirl[train]'")
 
 
 def check_args(args: argparse.Namespace) -> None:
@@ -340,7 +335,7 @@ def _train(args: argparse.Namespace, data: Any, out: Path) -> int:
         "fold_limit": args.fold_limit,
         "recordings_per_set": args.recordings_per_set,
         "rates": args.rates,
-        "windows": int(len(data.labels)),
+        "windows": len(data.labels),
         "class_names": data.class_names,
         "cv": {p: {"table": r["table"], "folds_run": r["folds_run"]} for p, r in results.items()},
         "cv_seconds": cv_seconds,
@@ -364,7 +359,7 @@ def _train(args: argparse.Namespace, data: Any, out: Path) -> int:
                 "folds": args.folds,
                 "seed": args.seed,
                 "recordings": sorted(int(r) for r in np.unique(data.recordings[held_idx])),
-                "windows": int(len(held_idx)),
+                "windows": len(held_idx),
                 "accuracy": acc,
                 "confusion": conf.tolist(),
             }

@@ -106,7 +106,7 @@ def _gather(
                 key = running.pop(handle)
                 try:
                     results[key] = get(handle)
-                except Exception as e:  # noqa: BLE001 - a unit's error of any kind is reported by key
+                except Exception as e:
                     if attempts[key] < ATTEMPTS:
                         attempts[key] += 1
                         running[submit(key)] = key

@@ -120,7 +120,7 @@ def load_torch(path: str | Path) -> SSGCNet:
     with safe_open(str(path), framework="np") as f:
         meta = f.metadata()
         cfg = json.loads(meta["config"])
-        arrays = {k: f.get_tensor(k) for k in f.keys()}
+        arrays = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 (a safetensors file, not a dict)
     model = SSGCNet(cfg["classes"], cfg["window"], cfg["n"], cfg["domain"], cfg["scaling"])
     state = {}
     for name, shape in cfg["masked_shapes"].items():

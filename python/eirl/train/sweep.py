@@ -135,7 +135,9 @@ def evaluate(model: SSGCNet, x: torch.Tensor, y: torch.Tensor, classes: int) -> 
     return float((pred == y).float().mean()), conf
 
 
-def train_dense(x: torch.Tensor, y: torch.Tensor, classes: int, p: TrainParams, seed: int) -> tuple[SSGCNet, list[float]]:
+def train_dense(
+    x: torch.Tensor, y: torch.Tensor, classes: int, p: TrainParams, seed: int
+) -> tuple[SSGCNet, list[float]]:
     """A freshly initialised SSGCNet after ``epochs_dense`` epochs."""
     torch.manual_seed(seed)
     model = SSGCNet(classes, x.shape[1], p.n, p.domain, p.scaling)
@@ -151,9 +153,7 @@ def prune(
     model = copy.deepcopy(dense)
     gen = torch.Generator().manual_seed(seed)
     admm = Admm(model, rate, p.rho, p.rho_growth)
-    la = _epochs(
-        model, x, y, p.epochs_admm, p, gen, f"admm p={rate}", admm=admm, schedule=p.admm_lr_schedule
-    )
+    la = _epochs(model, x, y, p.epochs_admm, p, gen, f"admm p={rate}", admm=admm, schedule=p.admm_lr_schedule)
     masks = hard_prune(model, rate)
     lr = _epochs(
         model, x, y, p.epochs_retrain, p, gen, f"retrain p={rate}", masks=masks, schedule=p.retrain_lr_schedule
@@ -302,7 +302,9 @@ def cross_validate_all(
     fold_of = {protocol: folds(labels, recordings, protocol, k, p.seed) for protocol in protocols}
     quiet = p if executor == "serial" else replace(p, progress=False)
     units = {
-        unit_key(protocol, f): (protocol, f, list(rates), quiet) for protocol in protocols for f in range(fold_limit or k)
+        unit_key(protocol, f): (protocol, f, list(rates), quiet)
+        for protocol in protocols
+        for f in range(fold_limit or k)
     }
     done = run_units(
         _fold_unit,
@@ -316,9 +318,7 @@ def cross_validate_all(
         desc="CV folds",
     )
     return {
-        protocol: _summarise(
-            protocol, k, [done[unit_key(protocol, f)] for f in range(fold_limit or k)], rates, classes
-        )
+        protocol: _summarise(protocol, k, [done[unit_key(protocol, f)] for f in range(fold_limit or k)], rates, classes)
         for protocol in protocols
     }
 
