@@ -134,7 +134,7 @@ def test_bad_input_raises_typed_errors() -> None:
 
 
 @pytest.mark.parametrize("solver", ["policy_iteration", "sweeps"])
-@pytest.mark.parametrize("order", ["value", "alternating", "goal_distance", "state"])
+@pytest.mark.parametrize("order", ["auto", "value", "alternating", "goal_distance", "state"])
 def test_value_iteration_solvers_reach_the_same_fixed_point(solver: str, order: str) -> None:
     world = eirl.GridWorld(eirl.GridMap.builtin("8x8"), is_slippery=True, success_rate=0.8, wind=0.2)
     res = eirl.value_iteration(world, gamma=0.95, full=True, solver=solver, order=order)

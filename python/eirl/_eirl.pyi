@@ -141,7 +141,7 @@ def value_iteration(
     init: npt.ArrayLike | None = None,
     full: Literal[False] = False,
     solver: str = "policy_iteration",
-    order: str = "value",
+    order: str = "auto",
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]: ...
 @overload
 def value_iteration(
@@ -154,7 +154,7 @@ def value_iteration(
     init: npt.ArrayLike | None = None,
     full: Literal[True],
     solver: str = "policy_iteration",
-    order: str = "value",
+    order: str = "auto",
 ) -> ValueIterationResult: ...
 
 @final

@@ -164,13 +164,14 @@ fn vi_options_from<'a>(solver: &str, order: &str, init: Option<&'a [f64]>) -> Py
         }
     };
     let order = match order {
+        "auto" => SweepOrder::Auto,
         "value" => SweepOrder::Value,
         "alternating" => SweepOrder::Alternating,
         "goal_distance" => SweepOrder::GoalDistance,
         "state" => SweepOrder::State,
         _ => {
             return Err(invalid(format!(
-                "invalid order {order:?}: use \"value\", \"alternating\", \"goal_distance\" or \"state\""
+                "invalid order {order:?}: use \"auto\", \"value\", \"alternating\", \"goal_distance\" or \"state\""
             )));
         }
     };
@@ -182,12 +183,13 @@ fn vi_options_from<'a>(solver: &str, order: &str, init: Option<&'a [f64]>) -> Py
 /// `ValueIterationResult` (values, Q, policy and the sweep counts). `state_reward` (one float
 /// per state, paid on entering it) replaces the world's schedule; `init` (one float per state)
 /// starts from those values instead of 0. `solver` (`"policy_iteration"`, the default, or
-/// `"sweeps"`) and `order` (`"value"`, the default, `"alternating"`, `"goal_distance"` or
+/// `"sweeps"`) and `order` (`"auto"`, the default: `"value"` on a deterministic world and
+/// `"alternating"` on a slippery one; `"value"`, `"alternating"`, `"goal_distance"` or
 /// `"state"`, the solver before 0.2) choose how the fixed point is reached; every choice stops on the same rule.
 #[pyfunction]
 #[pyo3(signature = (
     world, gamma = 0.9, tol = 1e-10, state_reward = None, max_iter = 100_000, *, init = None,
-    full = false, solver = "policy_iteration", order = "value"
+    full = false, solver = "policy_iteration", order = "auto"
 ))]
 #[expect(clippy::too_many_arguments, reason = "the Python signature of the public API")]
 fn value_iteration(

@@ -42,14 +42,20 @@ impl ViParams {
 /// the order only decides how many sweeps reach it and what each costs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SweepOrder {
-    /// Outwards from the goals, then by decreasing value (the default, issue 10): the first sweep
+    /// [`SweepOrder::Value`] on a deterministic world, [`SweepOrder::Alternating`] on a slippery
+    /// one (the default). On slippery worlds the value order's copy of the model's rows costs
+    /// its memory again (1,021 MB peak against 639 MB for a 1024×1024 slippery + wind world,
+    /// over the 1 GiB budget) and more sweeps on small maps (64×64: 78 sweeps + 31 linear
+    /// iterations against 8 + 45), while its gain there is small (256×256: 471 against 546 ms).
+    #[default]
+    Auto,
+    /// Outwards from the goals, then by decreasing value (issue 10): the first sweep
     /// visits the states by BFS distance to the nearest goal (4 moves, holes as walls), and the
     /// states are then re-sorted by their values, highest first, so that the likeliest next
     /// state of a greedy move is (nearly always) swept before the state itself and a sweep
     /// carries the values from the goals across the whole map. The model's rows are copied
     /// once into that order (with `γ` and the expected entry reward folded in, terminal next
     /// states dropped), so each sweep streams through memory.
-    #[default]
     Value,
     /// State order, forwards and backwards on alternate sweeps (symmetric Gauss–Seidel): values
     /// flow both ways across the map in two sweeps, and each sweep streams through the model in
@@ -67,7 +73,7 @@ pub enum SweepOrder {
 /// Options of [`value_iteration_with`] beyond [`ViParams`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ViOptions<'a> {
-    /// The Bellman sweep order. Default [`SweepOrder::Value`].
+    /// The Bellman sweep order. Default [`SweepOrder::Auto`].
     pub order: SweepOrder,
     /// Initial values (a warm start, e.g. the previous solve of a nearby reward), one finite
     /// value per state; terminal entries are ignored (held at 0). `None`: start from 0.
@@ -188,7 +194,7 @@ fn policy_system(
 fn sweep_order(map: &GridMap, order: SweepOrder) -> Vec<u32> {
     let n = map.n_states();
     match order {
-        SweepOrder::State | SweepOrder::Alternating => {
+        SweepOrder::State | SweepOrder::Alternating | SweepOrder::Auto => {
             (0..n as u32).filter(|&s| !map.is_terminal(s as usize)).collect()
         }
         SweepOrder::GoalDistance | SweepOrder::Value => {
@@ -261,10 +267,15 @@ pub fn value_iteration_with(
             v[s] = init[s];
         }
     }
-    if options.order == SweepOrder::Value {
+    let order = match options.order {
+        SweepOrder::Auto if world.dynamics().slippery => SweepOrder::Alternating,
+        SweepOrder::Auto => SweepOrder::Value,
+        order => order,
+    };
+    if order == SweepOrder::Value {
         return value_ordered(world, &r, v, options.init.is_some(), params, options.solver);
     }
-    let live = sweep_order(map, options.order);
+    let live = sweep_order(map, order);
     let backup = |v: &[f64], s: usize, a: usize| {
         let (next, prob) = model.row(s, a);
         next.iter().zip(prob).map(|(&t, &p)| p * (r[t as usize] + gamma * v[t as usize])).sum::<f64>()
@@ -304,7 +315,7 @@ pub fn value_iteration_with(
             changed |= greedy[s] != arg;
             greedy[s] = arg;
         };
-        if options.order == SweepOrder::Alternating && iterations % 2 == 0 {
+        if order == SweepOrder::Alternating && iterations % 2 == 0 {
             live.iter().rev().for_each(|&s| update(s as usize));
         } else {
             live.iter().for_each(|&s| update(s as usize));
