@@ -2,22 +2,12 @@
 
 from __future__ import annotations
 
-import os
 import zipfile
 from pathlib import Path
 
 import pytest
 from eirl import datasets
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def bonn_dir() -> Path | None:
-    env = os.environ.get("EIRL_BONN_DIR")
-    for cand in ([Path(env)] if env else []) + [ROOT.parent / "shared" / "data" / "bonn"]:
-        if cand.is_dir():
-            return cand
-    return None
+from helpers import bonn_dir
 
 
 @pytest.fixture(scope="module")

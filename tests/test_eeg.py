@@ -2,23 +2,13 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import eirl
 import numpy as np
 import pytest
 from eirl import eeg
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def bonn_dir() -> Path | None:
-    env = os.environ.get("EIRL_BONN_DIR")
-    for cand in ([Path(env)] if env else []) + [ROOT.parent / "shared" / "data" / "bonn"]:
-        if cand.is_dir():
-            return cand
-    return None
+from helpers import ROOT, bonn_dir
 
 
 @pytest.fixture(scope="module")
