@@ -110,15 +110,15 @@ def bonn(
     if path is None:
         path = os.environ.get("EIRL_BONN_DIR") or pooch.os_cache("eirl") / "bonn"
     root = Path(path)
-    if root.is_dir() and not verify_bonn(root):
+    bad = verify_bonn(root)
+    if not bad:
         return root
     urls = dict(BONN_ARCHIVES, **(urls or {}))
     manifest = _manifest()
     root.mkdir(parents=True, exist_ok=True)
     for folder, url in urls.items():
         wanted = [n for n in manifest if n.startswith(folder + "/")]
-        missing = [n for n in wanted if (p := _find(root, n)) is None or _md5(p) != manifest[n]]
-        if not missing:
+        if not any(n.startswith(folder + "/") for n in bad):
             continue
         with tempfile.TemporaryDirectory(dir=root, prefix=f".{folder}-") as tmp:
             get = downloader or (

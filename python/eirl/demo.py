@@ -204,8 +204,11 @@ def build_channel(
     log: Progress,
     votes: int = 1,
     vote_mode: str = DEFAULTS["vote_mode"],
+    describe: bool = True,
 ) -> tuple[Any, dict[str, Any]]:
-    """The channel for ``simulate_operators`` and a JSON-ready description of it."""
+    """The channel for ``simulate_operators`` and a JSON-ready description of it; with
+    ``describe=False`` (a second run on the same channel) only its kind and decoder, without
+    the pool's accuracy and the exact vote accuracies, which cost a decode of the whole pool."""
     decoder = eirl.Decoder.load(decoder_path) if decoder_path is not None else None
     info: dict[str, Any] = {}
     if decoder is not None:
@@ -263,6 +266,9 @@ def build_channel(
         )
 
     channel = channel_of(vote_mode)
+    if not describe:
+        info.update(task=pool.task, vote_mode=vote_mode, hop=hop)
+        return channel, info
     # The non-overlapping windows the model's held-out accuracy is measured on.
     windows, labels, recordings = pool.windows(decoder.window)
     predicted = decoder.predict_batch(windows)
@@ -610,6 +616,7 @@ def risk_neutral_control(
             log,
             args.votes,
             getattr(args, "vote_mode", DEFAULTS["vote_mode"]),
+            describe=False,
         )
     demos = eirl.simulate_operators(
         world,
