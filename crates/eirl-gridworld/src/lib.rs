@@ -53,7 +53,7 @@ pub use dynamics::{Dynamics, RewardSchedule};
 pub use env::{Env, Step, StepInfo};
 pub use error::{Error, Result};
 pub use map::{Action, BUILTIN_MAPS, GridMap, Tile};
-pub use model::{Transition, TransitionModel};
+pub use model::{FactoredModel, Transition, TransitionModel};
 pub use render::RenderOptions;
 pub use risk::PathRisk;
 pub use world::{GridWorld, WorldParams, default_max_steps};

@@ -371,3 +371,205 @@ impl TransitionModel {
         Ok(dense)
     }
 }
+
+/// The transition model in its two stages, `T[s, a, s'] = Σ_u M[s, a, u] · W[u, s']`: the move
+/// (with slip) from `s` to a cell `u`, then the wind's push from `u` (docs/method.md §6).
+///
+/// The same law as [`TransitionModel`], built from the same rules (the slip's moves and where the
+/// wind can push), stored as two small sparse matrices: `M` has at most 3 entries per `(s, a)` row
+/// (1 without slip), `W` at most 5 per cell (1 where the wind cannot push: no wind, a hole or a
+/// goal). A Bellman backup `Q = M (W (r + γ V))` through them reads 8 entries per state-action
+/// pair on a slippery windy map where the flat model holds up to 11, and a quarter of that per
+/// action without slip, since the wind's stage is shared by the four actions. Terminal states
+/// loop to themselves in both stages. Row entries are ascending by column, duplicates merged.
+///
+/// # Examples
+/// ```
+/// use eirl_gridworld::{Dynamics, FactoredModel, GridMap, TransitionModel};
+/// let map = GridMap::builtin("8x8").unwrap();
+/// let dynamics = Dynamics::slippery(0.8, 0.1);
+/// let (flat, two) = (TransitionModel::new(&map, &dynamics).unwrap(), FactoredModel::new(&map, &dynamics).unwrap());
+/// // T[9, RIGHT, s'] for every s', composed from the two stages.
+/// let mut composed = vec![0.0; map.n_states()];
+/// let (cells, pm) = two.moves(9, 2);
+/// for (&u, &pu) in cells.iter().zip(pm) {
+///     let (next, pw) = two.wind(u as usize);
+///     for (&t, &p) in next.iter().zip(pw) {
+///         composed[t as usize] += pu * p;
+///     }
+/// }
+/// for t in 0..map.n_states() {
+///     assert!((composed[t] - flat.prob(9, 2, t)).abs() < 1e-15);
+/// }
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct FactoredModel {
+    n_states: usize,
+    move_offsets: Vec<u32>,
+    move_cells: Vec<u32>,
+    move_prob: Vec<f64>,
+    wind_offsets: Vec<u32>,
+    wind_next: Vec<u32>,
+    wind_prob: Vec<f64>,
+}
+
+impl FactoredModel {
+    /// Builds both stages of `map` under `dynamics`.
+    ///
+    /// # Errors
+    /// As [`TransitionModel::new`].
+    pub fn new(map: &GridMap, dynamics: &Dynamics) -> Result<Self> {
+        dynamics.check()?;
+        let n = map.n_states();
+        limits::check_size("a map", n as u128, limits::MAX_CELLS)?;
+        let move_bound = n * 4 * if dynamics.slippery { 3 } else { 1 };
+        let wind_bound = n * if dynamics.wind > 0.0 { 5 } else { 1 };
+        if (move_bound.max(wind_bound) as u128) > u128::from(u32::MAX) {
+            return Err(Error::ModelTooLarge {
+                n_states: n,
+                entries: move_bound as u128 + wind_bound as u128,
+                bytes: (move_bound + wind_bound) as u128 * 12 + (n as u128) * 20,
+            });
+        }
+        let what = "the factored transition model";
+        let mut move_offsets = limits::try_vec(what, n * 4 + 1)?;
+        let mut move_cells = limits::try_vec(what, move_bound)?;
+        let mut move_prob = limits::try_vec(what, move_bound)?;
+        let mut wind_offsets = limits::try_vec(what, n + 1)?;
+        let mut wind_next = limits::try_vec(what, wind_bound)?;
+        let mut wind_prob = limits::try_vec(what, wind_bound)?;
+        move_offsets.push(0u32);
+        wind_offsets.push(0u32);
+        let mut row: Vec<(u32, f64)> = Vec::with_capacity(8);
+        for s in 0..n {
+            for a in Action::ALL {
+                row.clear();
+                if map.is_terminal(s) {
+                    row.push((s as u32, 1.0));
+                } else {
+                    for (b, pb) in slip_moves(dynamics, a) {
+                        if pb != 0.0 {
+                            row.push((map.neighbor(s, b) as u32, pb));
+                        }
+                    }
+                    let w = sort_merge(&mut row);
+                    row.truncate(w);
+                }
+                for &(t, p) in &row {
+                    move_cells.push(t);
+                    move_prob.push(p);
+                }
+                move_offsets.push(move_cells.len() as u32);
+            }
+            row.clear();
+            if can_push(map, dynamics, s) {
+                if dynamics.wind < 1.0 {
+                    row.push((s as u32, 1.0 - dynamics.wind));
+                }
+                for e in Action::ALL {
+                    row.push((map.neighbor(s, e) as u32, dynamics.wind / 4.0));
+                }
+                let w = sort_merge(&mut row);
+                row.truncate(w);
+            } else {
+                row.push((s as u32, 1.0));
+            }
+            for &(t, p) in &row {
+                wind_next.push(t);
+                wind_prob.push(p);
+            }
+            wind_offsets.push(wind_next.len() as u32);
+        }
+        move_cells.shrink_to_fit();
+        move_prob.shrink_to_fit();
+        wind_next.shrink_to_fit();
+        wind_prob.shrink_to_fit();
+        Ok(Self { n_states: n, move_offsets, move_cells, move_prob, wind_offsets, wind_next, wind_prob })
+    }
+
+    /// Number of states (and cells).
+    pub fn n_states(&self) -> usize {
+        self.n_states
+    }
+
+    /// The move stage of `(s, a)`: the cells the move (with slip) reaches and their
+    /// probabilities. Panics if `s >= n_states()` or `a >= 4`.
+    #[inline]
+    pub fn moves(&self, s: usize, a: usize) -> (&[u32], &[f64]) {
+        let sa = s * 4 + a;
+        let (lo, hi) = (self.move_offsets[sa] as usize, self.move_offsets[sa + 1] as usize);
+        (&self.move_cells[lo..hi], &self.move_prob[lo..hi])
+    }
+
+    /// The wind stage of cell `u`: where the agent ends after the wind, and the probabilities.
+    /// Panics if `u >= n_states()`.
+    #[inline]
+    pub fn wind(&self, u: usize) -> (&[u32], &[f64]) {
+        let (lo, hi) = (self.wind_offsets[u] as usize, self.wind_offsets[u + 1] as usize);
+        (&self.wind_next[lo..hi], &self.wind_prob[lo..hi])
+    }
+
+    /// Entries of the move stage and of the wind stage.
+    pub fn nnz(&self) -> (usize, usize) {
+        (self.move_cells.len(), self.wind_next.len())
+    }
+
+    /// Bytes held: 4 per offset, 12 per entry.
+    pub fn bytes(&self) -> usize {
+        (self.move_offsets.capacity() + self.wind_offsets.capacity()) * 4
+            + (self.move_cells.capacity() + self.wind_next.capacity()) * 4
+            + (self.move_prob.capacity() + self.wind_prob.capacity()) * 8
+    }
+}
+
+#[cfg(test)]
+mod factored_tests {
+    use super::*;
+
+    /// `M · W` is the flat model, row for row, on every dynamics and on maps with borders,
+    /// holes and goals.
+    #[test]
+    fn composes_to_the_flat_model() {
+        let maps = [
+            GridMap::builtin("4x4").unwrap(),
+            GridMap::builtin("8x8").unwrap(),
+            GridMap::random(13, 0.7, 3).unwrap(),
+        ];
+        let dynamics = [
+            Dynamics::default(),
+            Dynamics::windy(0.1),
+            Dynamics::windy(1.0),
+            Dynamics::slippery(1.0 / 3.0, 0.0),
+            Dynamics::slippery(0.8, 0.1),
+            Dynamics::slippery(0.5, 1.0),
+        ];
+        for map in &maps {
+            for d in &dynamics {
+                let (flat, two) =
+                    (TransitionModel::new(map, d).unwrap(), FactoredModel::new(map, d).unwrap());
+                for s in 0..map.n_states() {
+                    for a in 0..4 {
+                        let mut dense = vec![0.0; map.n_states()];
+                        let (cells, pm) = two.moves(s, a);
+                        assert!(cells.windows(2).all(|w| w[0] < w[1]));
+                        for (&u, &pu) in cells.iter().zip(pm) {
+                            let (next, pw) = two.wind(u as usize);
+                            assert!(next.windows(2).all(|x| x[0] < x[1]));
+                            for (&t, &pt) in next.iter().zip(pw) {
+                                dense[t as usize] += pu * pt;
+                            }
+                        }
+                        let (next, prob) = flat.row(s, a);
+                        let mut expect = vec![0.0; map.n_states()];
+                        for (&t, &p) in next.iter().zip(prob) {
+                            expect[t as usize] = p;
+                        }
+                        for t in 0..map.n_states() {
+                            assert!((dense[t] - expect[t]).abs() < 1e-15, "{d:?} s {s} a {a} t {t}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

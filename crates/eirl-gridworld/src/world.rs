@@ -4,8 +4,9 @@ use crate::dynamics::{Dynamics, RewardSchedule};
 use crate::env::Env;
 use crate::error::{Error, Result};
 use crate::map::{Action, GridMap};
-use crate::model::{self, Transition, TransitionModel};
+use crate::model::{self, FactoredModel, Transition, TransitionModel};
 use rand::Rng;
+use std::sync::OnceLock;
 
 /// The default step limit of a map: 100 for maps of at most 16 cells (Gymnasium
 /// `FrozenLake-v1`), 200 for at most 64 cells (`FrozenLake8x8-v1`), else `2 · cells` (our choice:
@@ -54,6 +55,8 @@ pub struct GridWorld {
     /// `intended[s * 4 + a]`: the cell the intended move leads to (`s` itself on a terminal), so
     /// that [`Env::step`] needs no division to tell a deviation.
     intended: Vec<u32>,
+    /// The model's two stages, built on first use ([`GridWorld::factored`]).
+    factored: OnceLock<FactoredModel>,
 }
 
 impl GridWorld {
@@ -81,7 +84,7 @@ impl GridWorld {
                 Action::ALL.map(move |a| if terminal { s as u32 } else { map.neighbor(s, a) as u32 })
             })
             .collect();
-        Ok(Self { map, params, max_steps, model, rewards, intended })
+        Ok(Self { map, params, max_steps, model, rewards, intended, factored: OnceLock::new() })
     }
 
     /// A deterministic, wind-free world with the default reward.
@@ -131,6 +134,20 @@ impl GridWorld {
     /// The exact transition model.
     pub fn model(&self) -> &TransitionModel {
         &self.model
+    }
+
+    /// The exact model in its two stages, the move then the wind's push ([`FactoredModel`]),
+    /// built on the first call and kept (solvers that sweep the model many times read it: fewer
+    /// entries than [`GridWorld::model`] under wind).
+    ///
+    /// # Errors
+    /// As [`FactoredModel::new`] (on the first call).
+    pub fn factored(&self) -> Result<&FactoredModel> {
+        if let Some(f) = self.factored.get() {
+            return Ok(f);
+        }
+        let f = FactoredModel::new(&self.map, &self.params.dynamics)?;
+        Ok(self.factored.get_or_init(|| f))
     }
 
     /// Number of states.
