@@ -120,7 +120,7 @@ impl PyValueIteration {
     fn policy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
         policy_array(py, &self.inner.policy)
     }
-    /// Bellman sweeps run.
+    /// Bellman sweeps run (passes under the value order, see `backups`).
     #[getter]
     fn iterations(&self) -> usize {
         self.inner.iterations
@@ -135,17 +135,23 @@ impl PyValueIteration {
     fn policy_solves(&self) -> usize {
         self.inner.policy_solves
     }
-    /// BiCGSTAB iterations over those solves (each about one Bellman sweep's cost).
+    /// BiCGSTAB iterations over those solves.
     #[getter]
     fn linear_iterations(&self) -> usize {
         self.inner.linear_iterations
     }
+    /// State backups over all sweeps (divided by the live states: the work in full sweeps).
+    #[getter]
+    fn backups(&self) -> usize {
+        self.inner.backups
+    }
 
     fn __repr__(&self) -> String {
         format!(
-            "ValueIterationResult(states={}, iterations={}, policy_solves={}, linear_iterations={}, residual={:e})",
+            "ValueIterationResult(states={}, iterations={}, backups={}, policy_solves={}, linear_iterations={}, residual={:e})",
             self.inner.values.len(),
             self.inner.iterations,
+            self.inner.backups,
             self.inner.policy_solves,
             self.inner.linear_iterations,
             self.inner.residual

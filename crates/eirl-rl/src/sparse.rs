@@ -99,25 +99,10 @@ impl System {
         }
     }
 
-    fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) -> f64 {
-        self.apply(x, r);
-        let mut worst = 0.0f64;
-        for (ri, &bi) in r.iter_mut().zip(b) {
-            *ri = bi - *ri;
-            worst = worst.max(ri.abs());
-        }
-        worst
-    }
-
-    /// Solves `A x = b` from the initial guess in `x` until `‖b − A x‖∞ ≤ tol · max(1, ‖x‖∞)`
-    /// (relative to the solution's scale once it exceeds 1: the residual cannot fall much below
-    /// the rounding of `A x`), by
-    /// right-preconditioned BiCGSTAB (restarted on a breakdown). `None` when `max_iter`
-    /// iterations end above `tol` or the iteration breaks down for good (`x` then holds the
-    /// best iterate seen, which the caller may discard).
+    /// Solves `A x = b` from the initial guess in `x` ([`bicgstab`]).
     ///
     /// # Errors
-    /// `Interrupted` when the caller's stop flag is set (checked every iteration).
+    /// As [`bicgstab`].
     pub(crate) fn solve(
         &self,
         b: &[f64],
@@ -125,85 +110,136 @@ impl System {
         tol: f64,
         max_iter: usize,
     ) -> Result<Option<Solve>, eirl_gridworld::Error> {
-        let n = self.len();
-        debug_assert_eq!(self.lower.len(), n, "call finish() first");
-        let mut r = vec![0.0; n];
-        let norm = |a: &[f64]| a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let scaled = |x: &[f64]| tol * norm(x).max(1.0);
-        let mut res = self.residual(b, x, &mut r);
-        if res <= scaled(x) {
-            return Ok(Some(Solve { iterations: 0, residual: res }));
-        }
-        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-        let (mut p, mut v, mut y, mut z, mut t) =
-            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        let mut r_hat = r.clone();
-        let (mut rho, mut alpha, mut omega) = (1.0f64, 1.0f64, 1.0f64);
-        let mut restarts = 0;
-        let mut it = 0;
-        while it < max_iter {
-            eirl_gridworld::limits::check_interrupt()?;
-            it += 1;
-            let rho_new = dot(&r_hat, &r);
-            let near = rho_new.abs() < 1e-10 * dot(&r_hat, &r_hat).sqrt() * dot(&r, &r).sqrt();
-            if !rho_new.is_finite() || near || omega == 0.0 {
-                // Breakdown (or its onset, where the iteration stagnates): restart from the
-                // current iterate with a fresh shadow residual.
-                restarts += 1;
-                if restarts > 10_000 {
-                    break;
-                }
-                res = self.residual(b, x, &mut r);
-                if res <= scaled(x) {
-                    return Ok(Some(Solve { iterations: it, residual: res }));
-                }
-                r_hat.copy_from_slice(&r);
-                p.fill(0.0);
-                v.fill(0.0);
-                (rho, alpha, omega) = (1.0, 1.0, 1.0);
-                continue;
-            }
-            let beta = (rho_new / rho) * (alpha / omega);
-            for i in 0..n {
-                p[i] = r[i] + beta * (p[i] - omega * v[i]);
-            }
-            self.precondition(&p, &mut y);
-            self.apply(&y, &mut v);
-            let den = dot(&r_hat, &v);
-            if den == 0.0 || !den.is_finite() {
-                omega = 0.0;
-                continue;
-            }
-            alpha = rho_new / den;
-            // s = r − α v, stored in r.
-            for i in 0..n {
-                x[i] += alpha * y[i];
-                r[i] -= alpha * v[i];
-            }
-            if norm(&r) <= scaled(x) {
-                res = self.residual(b, x, &mut r);
-                if res <= scaled(x) {
-                    return Ok(Some(Solve { iterations: it, residual: res }));
-                }
-            }
-            self.precondition(&r, &mut z);
-            self.apply(&z, &mut t);
-            let tt = dot(&t, &t);
-            omega = if tt > 0.0 { dot(&t, &r) / tt } else { 0.0 };
-            for i in 0..n {
-                x[i] += omega * z[i];
-                r[i] -= omega * t[i];
-            }
-            rho = rho_new;
-            if norm(&r) <= scaled(x) {
-                res = self.residual(b, x, &mut r);
-                if res <= scaled(x) {
-                    return Ok(Some(Solve { iterations: it, residual: res }));
-                }
-            }
-        }
-        Ok(None)
+        debug_assert_eq!(self.lower.len(), self.len(), "call finish() first");
+        bicgstab(self, b, x, tol, max_iter)
     }
+}
+
+/// A square linear operator `A` with a preconditioner `M ≈ A`, as [`bicgstab`] needs it.
+pub(crate) trait Operator {
+    /// The dimension.
+    fn len(&self) -> usize;
+    /// `y = A x`.
+    fn apply(&self, x: &[f64], y: &mut [f64]);
+    /// `y = M⁻¹ b`.
+    fn precondition(&self, b: &[f64], y: &mut [f64]);
+}
+
+impl Operator for System {
+    fn len(&self) -> usize {
+        System::len(self)
+    }
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        System::apply(self, x, y);
+    }
+    fn precondition(&self, b: &[f64], y: &mut [f64]) {
+        System::precondition(self, b, y);
+    }
+}
+
+fn residual<O: Operator + ?Sized>(op: &O, b: &[f64], x: &[f64], r: &mut [f64]) -> f64 {
+    op.apply(x, r);
+    let mut worst = 0.0f64;
+    for (ri, &bi) in r.iter_mut().zip(b) {
+        *ri = bi - *ri;
+        worst = worst.max(ri.abs());
+    }
+    worst
+}
+
+/// Solves `A x = b` from the initial guess in `x` until `‖b − A x‖∞ ≤ tol · max(1, ‖x‖∞)`
+/// (relative to the solution's scale once it exceeds 1: the residual cannot fall much below
+/// the rounding of `A x`), by
+/// right-preconditioned BiCGSTAB (restarted on a breakdown). `None` when `max_iter`
+/// iterations end above `tol` or the iteration breaks down for good (`x` then holds the
+/// best iterate seen, which the caller may discard).
+///
+/// # Errors
+/// `Interrupted` when the caller's stop flag is set (checked every iteration).
+pub(crate) fn bicgstab<O: Operator + ?Sized>(
+    op: &O,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iter: usize,
+) -> Result<Option<Solve>, eirl_gridworld::Error> {
+    let n = op.len();
+    let mut r = vec![0.0; n];
+    let norm = |a: &[f64]| a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let scaled = |x: &[f64]| tol * norm(x).max(1.0);
+    let mut res = residual(op, b, x, &mut r);
+    if res <= scaled(x) {
+        return Ok(Some(Solve { iterations: 0, residual: res }));
+    }
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let (mut p, mut v, mut y, mut z, mut t) =
+        (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut r_hat = r.clone();
+    let (mut rho, mut alpha, mut omega) = (1.0f64, 1.0f64, 1.0f64);
+    let mut restarts = 0;
+    let mut it = 0;
+    while it < max_iter {
+        eirl_gridworld::limits::check_interrupt()?;
+        it += 1;
+        let rho_new = dot(&r_hat, &r);
+        let near = rho_new.abs() < 1e-10 * dot(&r_hat, &r_hat).sqrt() * dot(&r, &r).sqrt();
+        if !rho_new.is_finite() || near || omega == 0.0 {
+            // Breakdown (or its onset, where the iteration stagnates): restart from the
+            // current iterate with a fresh shadow residual.
+            restarts += 1;
+            if restarts > 10_000 {
+                break;
+            }
+            res = residual(op, b, x, &mut r);
+            if res <= scaled(x) {
+                return Ok(Some(Solve { iterations: it, residual: res }));
+            }
+            r_hat.copy_from_slice(&r);
+            p.fill(0.0);
+            v.fill(0.0);
+            (rho, alpha, omega) = (1.0, 1.0, 1.0);
+            continue;
+        }
+        let beta = (rho_new / rho) * (alpha / omega);
+        for i in 0..n {
+            p[i] = r[i] + beta * (p[i] - omega * v[i]);
+        }
+        op.precondition(&p, &mut y);
+        op.apply(&y, &mut v);
+        let den = dot(&r_hat, &v);
+        if den == 0.0 || !den.is_finite() {
+            omega = 0.0;
+            continue;
+        }
+        alpha = rho_new / den;
+        // s = r − α v, stored in r.
+        for i in 0..n {
+            x[i] += alpha * y[i];
+            r[i] -= alpha * v[i];
+        }
+        if norm(&r) <= scaled(x) {
+            res = residual(op, b, x, &mut r);
+            if res <= scaled(x) {
+                return Ok(Some(Solve { iterations: it, residual: res }));
+            }
+        }
+        op.precondition(&r, &mut z);
+        op.apply(&z, &mut t);
+        let tt = dot(&t, &t);
+        omega = if tt > 0.0 { dot(&t, &r) / tt } else { 0.0 };
+        for i in 0..n {
+            x[i] += omega * z[i];
+            r[i] -= omega * t[i];
+        }
+        rho = rho_new;
+        if norm(&r) <= scaled(x) {
+            res = residual(op, b, x, &mut r);
+            if res <= scaled(x) {
+                return Ok(Some(Solve { iterations: it, residual: res }));
+            }
+        }
+    }
+    Ok(None)
 }
 
 #[cfg(test)]

@@ -3,8 +3,8 @@
 use crate::error::{Error, Result, ensure};
 use crate::policy::greedy_policy;
 use crate::reward::Reward;
-use crate::sparse::System;
-use eirl_gridworld::{Action, GridMap, GridWorld, Tile, limits};
+use crate::sparse::{Operator, System, bicgstab};
+use eirl_gridworld::{Action, FactoredModel, GridMap, GridWorld, Tile, limits};
 use std::collections::VecDeque;
 
 /// Hyperparameters of [`value_iteration`].
@@ -43,19 +43,20 @@ impl ViParams {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SweepOrder {
     /// [`SweepOrder::Value`] on a deterministic world, [`SweepOrder::Alternating`] on a slippery
-    /// one (the default). On slippery worlds the value order's copy of the model's rows costs
-    /// its memory again (1,021 MB peak against 639 MB for a 1024×1024 slippery + wind world,
-    /// over the 1 GiB budget) and more sweeps on small maps (64×64: 78 sweeps + 31 linear
-    /// iterations against 8 + 45), while its gain there is small (256×256: 471 against 546 ms).
+    /// one (the default). On slippery worlds the value order's copy of the model's stages adds
+    /// to the flat model's memory (a 1024×1024 slippery + wind world holds 34 M flat entries), and
+    /// its gain there is small: the policy solves do the work (ARCHITECTURE.md).
     #[default]
     Auto,
-    /// Outwards from the goals, then by decreasing value (issue 10): the first sweep
-    /// visits the states by BFS distance to the nearest goal (4 moves, holes as walls), and the
-    /// states are then re-sorted by their values, highest first, so that the likeliest next
-    /// state of a greedy move is (nearly always) swept before the state itself and a sweep
-    /// carries the values from the goals across the whole map. The model's rows are copied
-    /// once into that order (with `γ` and the expected entry reward folded in, terminal next
-    /// states dropped), so each sweep streams through memory.
+    /// Outwards from the goals, then by decreasing value (issue 10): the first sweep visits the
+    /// states by BFS distance to the nearest goal (4 moves, holes as walls); the states are then
+    /// re-sorted by their values, highest first, after the passes 1, 2, 4, … 16, so that the
+    /// likeliest next state of a greedy move is (nearly always) swept before the state itself and
+    /// a sweep carries the values from the goals across the whole map. The sweeps run through the
+    /// model's two stages ([`eirl_gridworld::FactoredModel`]: the move, then the wind's push),
+    /// copied into that order, with each action's self-loop solved exactly in its backup; after
+    /// the first pass only the states whose inputs moved are revisited, and a full sweep decides
+    /// the stop (see [`value_iteration`]).
     Value,
     /// State order, forwards and backwards on alternate sweeps (symmetric Gauss–Seidel): values
     /// flow both ways across the map in two sweeps, and each sweep streams through the model in
@@ -92,9 +93,10 @@ pub enum ViSolver {
     /// goals, to `max(0.1 · tol, 0.5 · residual) · (1 − γ)`, the values to within that), so a
     /// few policy improvements replace the hundreds of sweeps a slippery world needs at
     /// `γ = 0.99`. Plain sweeps for `γ = 1` (the policy's system may be singular) and after a
-    /// failed solve. Under [`SweepOrder::Value`] a solve follows a sweep only while the sweeps
-    /// contract slowly (by less than a factor 0.9 per sweep over the last two): on a
-    /// deterministic windy map the ordered sweeps alone are cheaper.
+    /// failed solve. Under [`SweepOrder::Value`] solves run on slippery worlds only, and only
+    /// while the passes contract slowly (by less than a factor 0.9 per pass over the last two),
+    /// matrix-free through the model's two stages: on a deterministic windy map the ordered
+    /// passes alone are cheaper (one BiCGSTAB iteration costs about four passes).
     #[default]
     PolicyIteration,
     /// Gauss–Seidel Bellman sweeps only.
@@ -110,7 +112,9 @@ pub struct ValueIteration {
     pub q: Vec<f64>,
     /// The greedy policy of `q` ([`greedy_policy`]: lowest action index among exact maxima).
     pub policy: Vec<u8>,
-    /// Sweeps run (each one backup of every live state, `4` rows each).
+    /// Sweeps run (each one backup of every live state, `4` rows each; under
+    /// [`SweepOrder::Value`], passes, which after the first visit only the states whose inputs
+    /// moved: see [`ValueIteration::backups`]).
     pub iterations: usize,
     /// The largest value change of the last sweep.
     pub residual: f64,
@@ -120,6 +124,10 @@ pub struct ValueIteration {
     /// products with the policy's chain and two Gauss–Seidel sweeps over it, each a quarter of
     /// a Bellman sweep's four rows per state).
     pub linear_iterations: usize,
+    /// State backups over all sweeps: `iterations × live states` for full sweeps; fewer under
+    /// [`SweepOrder::Value`], whose passes after the first revisit only the states whose inputs
+    /// moved. Divided by the live states, the sweeps' work in full sweeps.
+    pub backups: usize,
 }
 
 /// Solves `V(s) = max_a Σ_{s'} T[s, a, s'] · (r(s, s') + γ V(s'))` over the sparse model:
@@ -128,10 +136,11 @@ pub struct ValueIteration {
 /// contract slowly (a slippery world; [`ViSolver::PolicyIteration`]).
 ///
 /// Terminal states are absorbing with reward 0, so `V = 0` there and they are not swept. The
-/// iteration stops once a Bellman sweep changes no value by `tol` or more
+/// iteration stops once a full sweep changes no value by `tol` or more
 /// (`max_s |V_new(s) − V_old(s)| < tol`, the stopping rule of the plain state-order sweep it
-/// replaces, so the fixed point is the same to `tol`); then `Q(s, a)` is computed once from the
-/// final `V`, and the policy is its greedy policy.
+/// replaces; the value order's sweep solves each action's self-loop exactly, a contraction with
+/// the same fixed point, so the values are the same to `tol · γ / (1 − γ)`); then `Q(s, a)` is
+/// computed once from the final `V` and the flat model, and the policy is its greedy policy.
 ///
 /// `γ = 1` is accepted only when every non-terminal state's entry reward is `≤ 0`: then
 /// wandering never pays and the values stay bounded above; otherwise it is an
@@ -352,107 +361,364 @@ pub fn value_iteration_with(
         }
     }
     let policy = greedy_policy(&q);
-    Ok(ValueIteration { values: v, q, policy, iterations, residual, policy_solves, linear_iterations })
+    let backups = iterations * live.len();
+    Ok(ValueIteration {
+        values: v,
+        q,
+        policy,
+        iterations,
+        residual,
+        policy_solves,
+        linear_iterations,
+        backups,
+    })
 }
 
-/// The live states' Bellman rows copied in one order ([`SweepOrder::Value`]): row `4 i + a` is
-/// action `a` of the state at position `i`, with its live next states as positions, `γ · p` per
-/// entry and the row's expected entry reward `c = Σ_{s'} p · r[s']` (terminal next states hold
-/// value 0, so only their reward enters).
-struct Ordered {
-    /// Position → state.
-    states: Vec<u32>,
-    offsets: Vec<u32>,
-    cols: Vec<u32>,
-    w: Vec<f64>,
-    c: Vec<f64>,
+/// The model's two stages ([`FactoredModel`]) copied in a sweep order, for
+/// [`SweepOrder::Value`], with `γ` folded into the wind stage.
+///
+/// With `Y(u) = Σ_t W[u, t] (r(t) + γ V(t))` held per cell (`V = 0` on terminal states, so a hole
+/// or a goal holds `Y = r`), `Q(s, a) = Σ_u M[s, a, u] Y(u)` reads at most 3 cells, and a change
+/// `Δ` of `V(s)` adds `γ W[u, s] Δ` to the few cells `u` whose push can end in `s` (at most 5): at
+/// most 17 entries per state on a slippery windy map, where the flat model holds up to 44, and 9
+/// against 20 without slip. Each action's self-loop `g = γ T[s, a, s]` is solved exactly in the
+/// backup, `Q' = (Q − g V(s)) / (1 − g)`: the same fixed point (`V = max_a Q'` there), and the
+/// wind's push back to `s` no longer lags a sweep behind. Positions `0..live` are the live states
+/// in the sweep order (their rows streamed in turn), then the terminal cells.
+struct Stages {
+    /// Position → cell, the live states first.
+    cells: Vec<u32>,
+    live: usize,
+    /// Row `4 i + a`: the move stage of position `i`'s action `a`, columns as positions.
+    m_off: Vec<u32>,
+    m_col: Vec<u32>,
+    m_p: Vec<f64>,
+    /// Row `i` (live): the live positions `j` whose push can end in `i`, with `γ W[j, i]`.
+    wt_off: Vec<u32>,
+    wt_from: Vec<u32>,
+    wt_w: Vec<f64>,
+    /// Row `j` (live): the live positions whose move stage reads `Y(j)`, each once.
+    rd_off: Vec<u32>,
+    readers: Vec<u32>,
+    /// `Σ_t W[u, t] r(t)` by position: `Y` at `V = 0`.
+    base: Vec<f64>,
+    /// Row `4 i + a`: `[1 / (1 − g), g / (1 − g)]` for the action's self-loop `g = γ T[s, a, s]`
+    /// (`[1, 0]` when `g` is 0 or 1), so that `Q' = a Q − c V(s)`.
+    solved: Vec<[f64; 2]>,
 }
 
-impl Ordered {
-    fn new(world: &GridWorld, r: &[f64], gamma: f64, states: Vec<u32>, pos: &mut [u32]) -> Self {
-        let (model, map) = (world.model(), world.map());
-        for (i, &s) in states.iter().enumerate() {
-            pos[s as usize] = i as u32;
+/// What [`Stages::new`] and [`Stages::permuted`] call their allocations.
+const STAGES: &str = "value iteration's copy of the model's stages";
+
+impl Stages {
+    /// The stages with the live states in `order` (every live state once).
+    fn new(world: &GridWorld, f: &FactoredModel, r: &[f64], gamma: f64, order: &[u32]) -> Result<Self> {
+        let map = world.map();
+        let n = world.n_states();
+        let live = order.len();
+        let mut pos = limits::try_filled(STAGES, n, u32::MAX)?;
+        let mut cells = limits::try_vec::<u32>(STAGES, n)?;
+        cells.extend_from_slice(order);
+        cells.extend((0..n as u32).filter(|&u| map.is_terminal(u as usize)));
+        for (i, &u) in cells.iter().enumerate() {
+            pos[u as usize] = i as u32;
         }
-        let rows = states.len() * 4;
-        let (mut offsets, mut c) = (Vec::with_capacity(rows + 1), Vec::with_capacity(rows));
-        let (mut cols, mut w) = (Vec::with_capacity(model.nnz()), Vec::with_capacity(model.nnz()));
-        offsets.push(0u32);
-        for &s in &states {
+        let move_nnz = f.nnz().0;
+        let mut m_off = limits::try_vec::<u32>(STAGES, 4 * live + 1)?;
+        let mut m_col = limits::try_vec::<u32>(STAGES, move_nnz)?;
+        let mut m_p = limits::try_vec::<f64>(STAGES, move_nnz)?;
+        let mut solved = limits::try_vec::<[f64; 2]>(STAGES, 4 * live)?;
+        m_off.push(0);
+        for &s in order {
             for a in 0..4 {
-                let (next, prob) = model.row(s as usize, a);
-                let mut ci = 0.0;
-                for (&t, &p) in next.iter().zip(prob) {
-                    ci += p * r[t as usize];
-                    if !map.is_terminal(t as usize) {
-                        cols.push(pos[t as usize]);
-                        w.push(gamma * p);
-                    }
+                let (next, prob) = f.moves(s as usize, a);
+                m_col.extend(next.iter().map(|&u| pos[u as usize]));
+                m_p.extend_from_slice(prob);
+                m_off.push(m_col.len() as u32);
+                let mut stay = 0.0;
+                for (&u, &pu) in next.iter().zip(prob) {
+                    let (to, pw) = f.wind(u as usize);
+                    stay += to.iter().zip(pw).map(|(&t, &p)| if t == s { pu * p } else { 0.0 }).sum::<f64>();
                 }
-                c.push(ci);
-                offsets.push(cols.len() as u32);
+                let g = gamma * stay;
+                solved.push(if g > 0.0 && g < 1.0 { [1.0 / (1.0 - g), g / (1.0 - g)] } else { [1.0, 0.0] });
             }
         }
-        Self { states, offsets, cols, w, c }
-    }
-
-    /// Frees the rows (the states stay).
-    fn release(&mut self) {
-        (self.offsets, self.cols, self.w, self.c) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    }
-
-    /// `Q(i, a)` from the values `x` (by position).
-    #[inline]
-    fn q(&self, x: &[f64], row: usize) -> f64 {
-        let (lo, hi) = (self.offsets[row] as usize, self.offsets[row + 1] as usize);
-        let mut acc = self.c[row];
-        for (&j, &w) in self.cols[lo..hi].iter().zip(&self.w[lo..hi]) {
-            acc += w * x[j as usize];
+        let mut base = limits::try_vec::<f64>(STAGES, n)?;
+        let mut wt_off = limits::try_filled(STAGES, live + 1, 0u32)?;
+        for &u in &cells {
+            let (next, prob) = f.wind(u as usize);
+            base.push(next.iter().zip(prob).map(|(&t, &p)| p * r[t as usize]).sum());
+            if !map.is_terminal(u as usize) {
+                for &t in next {
+                    if !map.is_terminal(t as usize) {
+                        wt_off[pos[t as usize] as usize + 1] += 1;
+                    }
+                }
+            }
         }
-        acc
+        for i in 0..live {
+            wt_off[i + 1] += wt_off[i];
+        }
+        let entries = wt_off[live] as usize;
+        let mut wt_from = limits::try_filled(STAGES, entries, 0u32)?;
+        let mut wt_w = limits::try_filled(STAGES, entries, 0.0f64)?;
+        let mut fill: Vec<u32> = wt_off[..live].to_vec();
+        for (j, &u) in order.iter().enumerate() {
+            let (next, prob) = f.wind(u as usize);
+            for (&t, &p) in next.iter().zip(prob) {
+                if !map.is_terminal(t as usize) {
+                    let i = pos[t as usize] as usize;
+                    let k = fill[i] as usize;
+                    (wt_from[k], wt_w[k]) = (j as u32, gamma * p);
+                    fill[i] += 1;
+                }
+            }
+        }
+        let (rd_off, readers) = readers_of(live, &m_off, &m_col)?;
+        Ok(Self { cells, live, m_off, m_col, m_p, wt_off, wt_from, wt_w, rd_off, readers, base, solved })
     }
 
-    /// One forward Gauss–Seidel Bellman sweep; the largest change and whether a greedy action
-    /// changed.
-    fn sweep(&self, x: &mut [f64], greedy: &mut [u8]) -> (f64, bool) {
-        let (mut residual, mut changed) = (0.0f64, false);
-        for i in 0..x.len() {
+    /// The same stages with the live states re-ordered: new position `k` is old position
+    /// `idx[k]` (a permutation of `0..live`; the terminal cells keep their positions). Rows are
+    /// copied and their columns renumbered; nothing is recomputed.
+    fn permuted(&self, idx: &[u32]) -> Result<Self> {
+        let (live, n) = (self.live, self.cells.len());
+        let mut inv = limits::try_vec::<u32>(STAGES, n)?;
+        inv.resize(n, 0);
+        for (k, &old) in idx.iter().enumerate() {
+            inv[old as usize] = k as u32;
+        }
+        for (j, slot) in inv.iter_mut().enumerate().skip(live) {
+            *slot = j as u32;
+        }
+        let mut cells = limits::try_vec::<u32>(STAGES, n)?;
+        cells.extend(idx.iter().map(|&o| self.cells[o as usize]));
+        cells.extend_from_slice(&self.cells[live..]);
+        let mut base = limits::try_vec::<f64>(STAGES, n)?;
+        base.extend(idx.iter().map(|&o| self.base[o as usize]));
+        base.extend_from_slice(&self.base[live..]);
+        let mut solved = limits::try_vec::<[f64; 2]>(STAGES, 4 * live)?;
+        for &o in idx {
+            let o = 4 * o as usize;
+            solved.extend_from_slice(&self.solved[o..o + 4]);
+        }
+        let (m_off, m_col, m_p) = permute_rows(idx, &inv, 4, &self.m_off, &self.m_col, Some(&self.m_p))?;
+        let (wt_off, wt_from, wt_w) =
+            permute_rows(idx, &inv, 1, &self.wt_off, &self.wt_from, Some(&self.wt_w))?;
+        let (rd_off, readers, _) = permute_rows(idx, &inv, 1, &self.rd_off, &self.readers, None)?;
+        Ok(Self { cells, live, m_off, m_col, m_p, wt_off, wt_from, wt_w, rd_off, readers, base, solved })
+    }
+
+    /// `Y = base + γ W V` exactly, from the live values `x` by position (the sweeps then keep
+    /// it current by increments).
+    fn y(&self, x: &[f64], y: &mut Vec<f64>) {
+        y.clear();
+        y.extend_from_slice(&self.base);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi != 0.0 {
+                self.push_into(i, xi, y);
+            }
+        }
+    }
+
+    /// `Σ_k M[i, a, k] z[k]`: row `4 i + a` of the move stage against `z` (by position).
+    #[inline]
+    fn moved(&self, row: usize, z: &[f64]) -> f64 {
+        let (lo, hi) = (self.m_off[row] as usize, self.m_off[row + 1] as usize);
+        self.m_col[lo..hi].iter().zip(&self.m_p[lo..hi]).map(|(&j, &p)| p * z[j as usize]).sum()
+    }
+
+    /// Adds `z_i · γ W[j, i]` to `t[j]` for every `j` whose push can end in position `i`.
+    #[inline]
+    fn push_into(&self, i: usize, zi: f64, t: &mut [f64]) {
+        let (lo, hi) = (self.wt_off[i] as usize, self.wt_off[i + 1] as usize);
+        for (&j, &w) in self.wt_from[lo..hi].iter().zip(&self.wt_w[lo..hi]) {
+            t[j as usize] += w * zi;
+        }
+    }
+
+    /// A forward Gauss–Seidel pass over the positions marked in `active` (a bitmap, cleared as
+    /// they are visited), in order. An update that has moved some `Y(j)` by `theta` or more in
+    /// all since `Y(j)`'s readers were last marked (`pending[j]` accumulates it) marks them
+    /// again: a reader after the current position is visited in this pass, one before it in the
+    /// next. Returns the largest change, whether a greedy action changed and the number of
+    /// states updated.
+    fn pass(
+        &self,
+        x: &mut [f64],
+        y: &mut [f64],
+        greedy: &mut [u8],
+        active: &mut [u64],
+        pending: &mut [f64],
+        theta: f64,
+    ) -> (f64, bool, usize) {
+        let (mut residual, mut changed, mut count) = (0.0f64, false, 0usize);
+        // `floor`: the bits of the current word at or below the last position visited, which
+        // wait for the next pass.
+        let (mut word, mut floor) = (0, 0u64);
+        while word < active.len() {
+            let bits = active[word] & !floor;
+            if bits == 0 {
+                (word, floor) = (word + 1, 0);
+                continue;
+            }
+            let bit = bits.trailing_zeros();
+            let i = word * 64 + bit as usize;
+            active[word] &= !(1u64 << bit);
+            floor = if bit == 63 { u64::MAX } else { (1u64 << (bit + 1)) - 1 };
+            count += 1;
             let (mut best, mut arg) = (f64::NEG_INFINITY, 0u8);
             for a in 0..4 {
-                let q = self.q(x, 4 * i + a);
+                let row = 4 * i + a;
+                let [sa, sc] = self.solved[row];
+                let q = sa * self.moved(row, y) - sc * x[i];
                 if q > best {
                     (best, arg) = (q, a as u8);
                 }
             }
-            residual = residual.max((best - x[i]).abs());
+            let delta = best - x[i];
+            residual = residual.max(delta.abs());
             x[i] = best;
             changed |= greedy[i] != arg;
             greedy[i] = arg;
-        }
-        (residual, changed)
-    }
-
-    /// `A = I − γ P_π`, `b = r̄_π` of the greedy policy, rows in this order.
-    fn policy_system(&self, greedy: &[u8], sys: &mut System, b: &mut Vec<f64>) {
-        sys.clear();
-        b.clear();
-        for (i, &g) in greedy.iter().enumerate() {
-            let row = 4 * i + usize::from(g);
-            let (lo, hi) = (self.offsets[row] as usize, self.offsets[row + 1] as usize);
-            let mut diag = 1.0;
-            for (&j, &w) in self.cols[lo..hi].iter().zip(&self.w[lo..hi]) {
-                if j as usize == i {
-                    diag -= w;
-                } else {
-                    sys.cols.push(j);
-                    sys.w.push(w);
+            if delta == 0.0 {
+                continue;
+            }
+            let (lo, hi) = (self.wt_off[i] as usize, self.wt_off[i + 1] as usize);
+            for (&j, &w) in self.wt_from[lo..hi].iter().zip(&self.wt_w[lo..hi]) {
+                let j = j as usize;
+                let d = w * delta;
+                y[j] += d;
+                pending[j] += d.abs();
+                if pending[j] >= theta {
+                    pending[j] = 0.0;
+                    let (rlo, rhi) = (self.rd_off[j] as usize, self.rd_off[j + 1] as usize);
+                    for &r in &self.readers[rlo..rhi] {
+                        active[r as usize / 64] |= 1u64 << (r % 64);
+                    }
                 }
             }
-            b.push(self.c[row]);
-            sys.diag.push(diag);
-            sys.offsets.push(sys.cols.len());
         }
-        sys.finish();
+        (residual, changed, count)
+    }
+}
+
+/// The transpose pattern of the move stage over the live positions: for each `j < live`, the
+/// positions whose rows (any action) read column `j`, each once, ascending.
+fn readers_of(live: usize, m_off: &[u32], m_col: &[u32]) -> Result<(Vec<u32>, Vec<u32>)> {
+    let mut off = limits::try_filled(STAGES, live + 1, 0u32)?;
+    // Counted with repeats (at most 3 · 4 per reader), then compacted.
+    for &j in m_col {
+        if (j as usize) < live {
+            off[j as usize + 1] += 1;
+        }
+    }
+    for j in 0..live {
+        off[j + 1] += off[j];
+    }
+    let mut readers = limits::try_filled(STAGES, off[live] as usize, 0u32)?;
+    let mut fill: Vec<u32> = off[..live].to_vec();
+    for i in 0..live {
+        for &j in &m_col[m_off[4 * i] as usize..m_off[4 * i + 4] as usize] {
+            let j = j as usize;
+            // Rows are visited in order, so a repeat of `i` is the last entry of `j`'s row.
+            if j < live && (fill[j] == off[j] || readers[fill[j] as usize - 1] != i as u32) {
+                readers[fill[j] as usize] = i as u32;
+                fill[j] += 1;
+            }
+        }
+    }
+    let mut w = 0usize;
+    for j in 0..live {
+        let (lo, hi) = (off[j] as usize, fill[j] as usize);
+        off[j] = w as u32;
+        readers.copy_within(lo..hi, w);
+        w += hi - lo;
+    }
+    off[live] = w as u32;
+    readers.truncate(w);
+    Ok((off, readers))
+}
+
+/// The rows of a CSR matrix over positions (`per` rows per live position) in the order `idx`,
+/// with their columns renumbered by `inv` and their values (if any) carried along.
+fn permute_rows(
+    idx: &[u32],
+    inv: &[u32],
+    per: usize,
+    off: &[u32],
+    cols: &[u32],
+    vals: Option<&[f64]>,
+) -> Result<(Vec<u32>, Vec<u32>, Vec<f64>)> {
+    let mut new_off = limits::try_vec::<u32>(STAGES, per * idx.len() + 1)?;
+    let mut new_cols = limits::try_vec::<u32>(STAGES, cols.len())?;
+    let mut new_vals = limits::try_vec::<f64>(STAGES, if vals.is_some() { cols.len() } else { 0 })?;
+    new_off.push(0);
+    for &o in idx {
+        let (lo, hi) = (off[per * o as usize] as usize, off[per * (o as usize + 1)] as usize);
+        // The row's entries move from `lo` to the end of the new columns.
+        let shift = new_cols.len() as i64 - lo as i64;
+        new_off.extend(
+            off[per * o as usize + 1..=per * (o as usize + 1)].iter().map(|&e| (e as i64 + shift) as u32),
+        );
+        new_cols.extend(cols[lo..hi].iter().map(|&j| inv[j as usize]));
+        if let Some(vals) = vals {
+            new_vals.extend_from_slice(&vals[lo..hi]);
+        }
+    }
+    Ok((new_off, new_cols, new_vals))
+}
+
+/// `A = I − γ P_π` of a greedy policy through the two stages, matrix-free: `A x = x − M_π (γ W x)`,
+/// and the forward Gauss–Seidel preconditioner `(D − L)⁻¹` in the sweep order, where `t` holds
+/// only the pushes of the positions already solved when a row is read. Nothing is built per
+/// solve; `b = r̄_π = M_π base`.
+struct PolicyOperator<'a> {
+    st: &'a Stages,
+    /// The policy by position.
+    greedy: &'a [u8],
+    /// A scratch vector over every position (live and terminal).
+    t: std::cell::RefCell<Vec<f64>>,
+}
+
+impl<'a> PolicyOperator<'a> {
+    fn new(st: &'a Stages, greedy: &'a [u8]) -> Self {
+        Self { st, greedy, t: std::cell::RefCell::new(vec![0.0; st.cells.len()]) }
+    }
+
+    /// `r̄_π`: each row's expected entry reward.
+    fn rhs(&self) -> Vec<f64> {
+        (0..self.st.live).map(|i| self.st.moved(4 * i + usize::from(self.greedy[i]), &self.st.base)).collect()
+    }
+}
+
+impl Operator for PolicyOperator<'_> {
+    fn len(&self) -> usize {
+        self.st.live
+    }
+
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        let mut t = self.t.borrow_mut();
+        t.fill(0.0);
+        for (i, &xi) in x.iter().enumerate() {
+            self.st.push_into(i, xi, &mut t);
+        }
+        for (i, (yi, &xi)) in y.iter_mut().zip(x).enumerate() {
+            *yi = xi - self.st.moved(4 * i + usize::from(self.greedy[i]), &t);
+        }
+    }
+
+    fn precondition(&self, b: &[f64], y: &mut [f64]) {
+        let mut t = self.t.borrow_mut();
+        t.fill(0.0);
+        for i in 0..self.st.live {
+            let row = 4 * i + usize::from(self.greedy[i]);
+            // `solved[row][0] = 1 / (1 − γ T[s, a, s])` (policy solves run only for γ < 1).
+            let yi = (b[i] + self.st.moved(row, &t)) * self.st.solved[row][0];
+            y[i] = yi;
+            self.st.push_into(i, yi, &mut t);
+        }
     }
 }
 
@@ -474,10 +740,21 @@ fn by_value(items: &mut [u32], value: impl Fn(u32) -> f64) {
 const SLOW_RATE: f64 = 0.9;
 /// How many successive residual ratios [`SLOW_RATE`] is compared with (their geometric mean).
 const RATES: usize = 2;
+/// The worklist passes a change of `Y(u)` on to `u`'s readers once it reaches this share of
+/// `tol` (our choice: smaller changes are left for the confirming full sweep).
+const THETA: f64 = 0.25;
+/// The value order is refreshed (the states re-sorted by their current values) after the passes
+/// `1, 2, 4, …` up to this one: early values order the states roughly, and a stale order makes
+/// the sweeps lag (at 256×256, det + wind, γ = 0.99: 53 sweeps' worth of backups with one
+/// re-sort, 20 with re-sorts up to pass 16; our measurements, ARCHITECTURE.md).
+const RESORT_UNTIL: usize = 16;
 
-/// [`SweepOrder::Value`]: forward Gauss–Seidel sweeps over the [`Ordered`] rows, first by goal
-/// distance, re-sorted by value after the first sweep; a policy solve when the sweeps are slow
-/// ([`SLOW_RATE`]) and [`ViSolver::PolicyIteration`] is asked for.
+/// [`SweepOrder::Value`]: forward Gauss–Seidel passes through the model's two stages
+/// ([`Stages`]), first by goal distance, then by value (re-sorted after the passes 1, 2, 4, … up
+/// to [`RESORT_UNTIL`]). After the first pass only the states whose inputs moved are revisited (a
+/// worklist, [`THETA`]); when none are left, `Y` is recomputed from the values and a full sweep
+/// on it decides whether to stop (every change below `tol`) or to go on. A policy solve runs when
+/// the passes are slow ([`SLOW_RATE`]) and [`ViSolver::PolicyIteration`] is asked for.
 fn value_ordered(
     world: &GridWorld,
     r: &[f64],
@@ -487,56 +764,97 @@ fn value_ordered(
     solver: ViSolver,
 ) -> Result<ValueIteration> {
     let (model, map) = (world.model(), world.map());
+    let f = world.factored()?;
     let gamma = params.gamma;
-    let mut pos = vec![u32::MAX; world.n_states()];
-    let mut states = sweep_order(map, SweepOrder::GoalDistance);
+    let mut order = sweep_order(map, SweepOrder::GoalDistance);
     if warm {
         // A warm start already knows the values: sweep in their order from the start.
-        by_value(&mut states, |s| v[s as usize]);
+        by_value(&mut order, |s| v[s as usize]);
     }
-    let mut ord = Ordered::new(world, r, gamma, states, &mut pos);
-    let mut x: Vec<f64> = ord.states.iter().map(|&s| v[s as usize]).collect();
-    let mut greedy = vec![u8::MAX; x.len()];
-    let policy_iteration = solver == ViSolver::PolicyIteration && gamma < 1.0;
+    let mut st = Stages::new(world, f, r, gamma, &order)?;
+    let mut x: Vec<f64> = order.iter().map(|&s| v[s as usize]).collect();
+    drop(order);
+    let (mut y, mut fresh) = (Vec::new(), Vec::new());
+    st.y(&x, &mut y);
+    let live = x.len();
+    let mut greedy = vec![u8::MAX; live];
+    // Policy solves pay on slippery worlds only: without slip the ordered passes carry the
+    // values in a few sweeps' worth of work, and a solve costs about four of them per iteration.
+    let policy_iteration = solver == ViSolver::PolicyIteration && gamma < 1.0 && world.dynamics().slippery;
     let (mut iterations, mut policy_solves, mut linear_iterations, mut failures) = (0, 0, 0, 0);
+    let mut backups = 0;
     let (mut residual, mut previous) = (f64::INFINITY, f64::INFINITY);
     let (mut rates, mut unsolved) = ([0.0f64; RATES], true);
-    let (mut sys, mut b) = (System::default(), Vec::new());
+    // The worklist: the positions the next pass visits, and per position the change of its `Y`
+    // not yet passed on to its readers.
+    let mut active = vec![0u64; live.div_ceil(64)];
+    let mut pending = vec![0.0f64; live];
+    let mark_all = |active: &mut [u64], pending: &mut [f64]| {
+        active.fill(u64::MAX);
+        if !live.is_multiple_of(64) {
+            active[live / 64] = (1u64 << (live % 64)) - 1;
+        }
+        pending.fill(0.0);
+    };
+    mark_all(&mut active, &mut pending);
+    let theta = THETA * params.tol;
+    // Whether the coming pass visits every state, and whether it starts from an exact `Y`.
+    let (mut full, mut exact) = (true, true);
     // The policy's values to `0.1 tol`: ‖(I − γP)⁻¹‖∞ ≤ 1 / (1 − γ).
     let solve_tol = 0.1 * params.tol * (1.0 - gamma);
     while iterations < params.max_iter {
         limits::check_interrupt()?;
         iterations += 1;
-        let changed;
-        (residual, changed) = ord.sweep(&mut x, &mut greedy);
+        let (was_full, was_exact) = (full, exact);
+        let (changed, visited);
+        (residual, changed, visited) = st.pass(&mut x, &mut y, &mut greedy, &mut active, &mut pending, theta);
+        backups += visited;
+        (full, exact) = (false, false);
         unsolved |= changed;
-        if residual < params.tol || residual.is_nan() {
+        if residual.is_nan() || (was_full && was_exact && residual < params.tol) {
             break;
+        }
+        if active.iter().all(|&w| w == 0) {
+            // Nothing left to pass on: a full sweep from the recomputed `Y` decides. A full
+            // sweep below `tol` stands if its increments left `Y` exactly as recomputed (then it
+            // ran on exact values).
+            st.y(&x, &mut fresh);
+            if was_full && residual < params.tol && fresh == y {
+                break;
+            }
+            std::mem::swap(&mut y, &mut fresh);
+            mark_all(&mut active, &mut pending);
+            (full, exact) = (true, true);
+            continue;
         }
         rates.rotate_left(1);
         rates[RATES - 1] = residual / previous;
         previous = residual;
         let mean_rate = rates.iter().product::<f64>().powf(1.0 / RATES as f64);
-        if iterations == 1 && !warm {
+        if iterations.is_power_of_two() && iterations <= RESORT_UNTIL && !(warm && iterations == 1) {
             // Re-sort by value: the likeliest next state of a greedy move comes first.
-            let mut idx: Vec<u32> = (0..x.len() as u32).collect();
+            let mut idx: Vec<u32> = (0..live as u32).collect();
             by_value(&mut idx, |i| x[i as usize]);
-            let states = idx.iter().map(|&i| ord.states[i as usize]).collect();
             x = idx.iter().map(|&i| x[i as usize]).collect();
             greedy = idx.iter().map(|&i| greedy[i as usize]).collect();
-            // Free the old copy first: one copy of the rows at a time.
-            ord.release();
-            ord = Ordered::new(world, r, gamma, states, &mut pos);
+            st = st.permuted(&idx)?;
+            st.y(&x, &mut y);
+            mark_all(&mut active, &mut pending);
+            (full, exact) = (true, true);
         } else if policy_iteration && unsolved && mean_rate > SLOW_RATE && failures < 3 {
             // The greedy policy changed since the last solve (or was never solved).
             (rates, unsolved) = ([0.0; RATES], false);
-            ord.policy_system(&greedy, &mut sys, &mut b);
-            let mut y = x.clone();
+            let op = PolicyOperator::new(&st, &greedy);
+            let b = op.rhs();
+            let mut z = x.clone();
             policy_solves += 1;
-            match sys.solve(&b, &mut y, solve_tol.max(0.5 * residual * (1.0 - gamma)), 2_000)? {
+            match bicgstab(&op, &b, &mut z, solve_tol.max(0.5 * residual * (1.0 - gamma)), 2_000)? {
                 Some(solve) => {
                     linear_iterations += solve.iterations;
-                    x = y;
+                    x = z;
+                    st.y(&x, &mut y);
+                    mark_all(&mut active, &mut pending);
+                    (full, exact) = (true, true);
                 }
                 None => failures += 1,
             }
@@ -545,11 +863,12 @@ fn value_ordered(
     if residual.is_nan() || residual >= params.tol {
         return Err(Error::NotConverged { iterations, residual, tol: params.tol });
     }
-    for (&s, &xi) in ord.states.iter().zip(&x) {
+    for (&s, &xi) in st.cells.iter().zip(&x) {
         v[s as usize] = xi;
     }
+    let order = &st.cells[..st.live];
     let mut q = vec![0.0; v.len() * 4];
-    for &s in &ord.states {
+    for &s in order {
         let s = s as usize;
         for a in 0..4 {
             let (next, prob) = model.row(s, a);
@@ -561,5 +880,108 @@ fn value_ordered(
         }
     }
     let policy = greedy_policy(&q);
-    Ok(ValueIteration { values: v, q, policy, iterations, residual, policy_solves, linear_iterations })
+    Ok(ValueIteration {
+        values: v,
+        q,
+        policy,
+        iterations,
+        residual,
+        policy_solves,
+        linear_iterations,
+        backups,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use eirl_gridworld::{Dynamics, WorldParams};
+
+    /// The matrix-free policy operator against `I − γ P_π` built from the flat model: its product,
+    /// its right-hand side and its Gauss–Seidel preconditioner (`(D − L) y = b` in the order).
+    #[test]
+    fn the_policy_operator_is_the_flat_policy_system() {
+        for dynamics in
+            [Dynamics::windy(0.2), Dynamics::slippery(0.6, 0.3), Dynamics::slippery(1.0 / 3.0, 0.0)]
+        {
+            let world = GridWorld::new(
+                GridMap::random(9, 0.7, 4).expect("a map"),
+                WorldParams { dynamics, ..Default::default() },
+            )
+            .expect("a world");
+            let (n, gamma) = (world.n_states(), 0.95);
+            let r: Vec<f64> = (0..n).map(|s| (s % 5) as f64 - 1.5).collect();
+            let map = world.map();
+            // A scrambled order of the live states.
+            let mut order: Vec<u32> = (0..n as u32).filter(|&s| !map.is_terminal(s as usize)).collect();
+            order.sort_by_key(|&s| (s * 7919) % 101);
+            let f = world.factored().expect("the stages");
+            let st = Stages::new(&world, f, &r, gamma, &order).expect("stages");
+            let greedy: Vec<u8> = (0..order.len()).map(|i| ((i * 3) % 4) as u8).collect();
+            let op = PolicyOperator::new(&st, &greedy);
+            let live = order.len();
+            // The flat system by position.
+            let mut pos = vec![usize::MAX; n];
+            for (i, &s) in order.iter().enumerate() {
+                pos[s as usize] = i;
+            }
+            let mut a = vec![vec![0.0; live]; live];
+            let mut b = vec![0.0; live];
+            for (i, &s) in order.iter().enumerate() {
+                a[i][i] += 1.0;
+                let (next, prob) = world.model().row(s as usize, usize::from(greedy[i]));
+                for (&t, &p) in next.iter().zip(prob) {
+                    b[i] += p * r[t as usize];
+                    if !map.is_terminal(t as usize) {
+                        a[i][pos[t as usize]] -= gamma * p;
+                    }
+                }
+            }
+            let rhs = op.rhs();
+            let x: Vec<f64> = (0..live).map(|i| ((i * 37) % 11) as f64 / 3.0 - 1.0).collect();
+            let mut ax = vec![0.0; live];
+            op.apply(&x, &mut ax);
+            let mut y = vec![0.0; live];
+            op.precondition(&b, &mut y);
+            for i in 0..live {
+                assert!((rhs[i] - b[i]).abs() < 1e-12, "{dynamics:?} rhs {i}");
+                let want: f64 = (0..live).map(|j| a[i][j] * x[j]).sum();
+                assert!((ax[i] - want).abs() < 1e-12, "{dynamics:?} A x at {i}: {} vs {want}", ax[i]);
+                // (D − L) y = b: the row up to and including the diagonal.
+                let lower: f64 = (0..=i).map(|j| a[i][j] * y[j]).sum();
+                assert!((lower - b[i]).abs() < 1e-10, "{dynamics:?} preconditioner row {i}");
+            }
+            // The re-ordered copy is the stages built in that order (entries within a row may
+            // come in another order).
+            let idx: Vec<u32> = (0..live as u32).rev().collect();
+            let reordered: Vec<u32> = idx.iter().map(|&i| order[i as usize]).collect();
+            let p = st.permuted(&idx).expect("permuted");
+            let q = Stages::new(&world, f, &r, gamma, &reordered).expect("stages");
+            assert_eq!(
+                (&p.cells, &p.m_off, &p.wt_off, &p.rd_off),
+                (&q.cells, &q.m_off, &q.wt_off, &q.rd_off)
+            );
+            assert_eq!((&p.base, &p.solved), (&q.base, &q.solved));
+            let sorted = |off: &[u32], cols: &[u32], vals: Option<&[f64]>, row: usize| {
+                let mut e: Vec<(u32, u64)> = (off[row]..off[row + 1])
+                    .map(|k| (cols[k as usize], vals.map_or(0, |v| v[k as usize].to_bits())))
+                    .collect();
+                e.sort_unstable();
+                e
+            };
+            for row in 0..4 * live {
+                assert_eq!(
+                    sorted(&p.m_off, &p.m_col, Some(&p.m_p), row),
+                    sorted(&q.m_off, &q.m_col, Some(&q.m_p), row)
+                );
+            }
+            for i in 0..live {
+                assert_eq!(
+                    sorted(&p.wt_off, &p.wt_from, Some(&p.wt_w), i),
+                    sorted(&q.wt_off, &q.wt_from, Some(&q.wt_w), i)
+                );
+                assert_eq!(sorted(&p.rd_off, &p.readers, None, i), sorted(&q.rd_off, &q.readers, None, i));
+            }
+        }
+    }
 }

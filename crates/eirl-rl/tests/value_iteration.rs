@@ -193,10 +193,11 @@ fn every_order_and_solver_matches_the_state_order_sweeps() {
                             assert!(vi.residual < tol);
                             // A warm start from the answer converges at once to the same values (the
                             // value order sorts the states by the values given, so its sweeps visit
-                            // them in another order than the run that produced them: a few sweeps).
+                            // them in another order than the run that produced them: a few sweeps,
+                            // and one to confirm the stop on a recomputed wind stage).
                             let warm = ViOptions { order, solver, init: Some(&vi.values) };
                             let again = value_iteration_with(&w, reward, &p, &warm).unwrap();
-                            let most = if order == SweepOrder::Value { 5 } else { 2 };
+                            let most = if order == SweepOrder::Value { 6 } else { 2 };
                             assert!(
                                 again.iterations <= most,
                                 "{size} {dynamics:?} {order:?} {solver:?} γ {gamma}: {} (first run {})",
@@ -312,5 +313,66 @@ fn the_value_order_solves_a_deterministic_map_in_two_sweeps() {
     for s in (0..w.n_states()).filter(|&s| !map.is_terminal(s)) {
         let want = if d[s] == usize::MAX { 0.0 } else { 0.99f64.powi(d[s] as i32 - 1) };
         assert!((vi.values[s] - want).abs() < 1e-12, "state {s}: {} vs {want}", vi.values[s]);
+    }
+}
+
+/// On maps large enough for the value order's re-sorts (after passes 1, 2, 4, 8, 16) and its
+/// worklist to act, it reaches the state-order sweeps' fixed point, with fewer backups than
+/// full sweeps would make, and the same greedy policy wherever the Q values are not near a tie.
+#[test]
+fn the_value_order_with_its_worklist_matches_the_state_order_on_larger_maps() {
+    let tol = 1e-9;
+    for (size, seed, dynamics) in
+        [(40, 5, Dynamics::windy(0.1)), (48, 6, Dynamics::windy(0.3)), (32, 7, Dynamics::slippery(0.8, 0.1))]
+    {
+        let w = GridWorld::new(
+            GridMap::random(size, 0.8, seed).unwrap(),
+            WorldParams { dynamics, ..Default::default() },
+        )
+        .unwrap();
+        let r: Vec<f64> = (0..w.n_states()).map(|s| ((s * 13) % 7) as f64 / 20.0 - 0.2).collect();
+        for reward in [Reward::Schedule, Reward::PerState(&r)] {
+            let p = ViParams { gamma: 0.99, tol, max_iter: 1_000_000 };
+            let state = ViOptions { order: SweepOrder::State, solver: ViSolver::Sweeps, init: None };
+            let reference = value_iteration_with(&w, reward, &p, &state).unwrap();
+            let live = (0..w.n_states()).filter(|&s| !w.map().is_terminal(s)).count();
+            assert_eq!(reference.backups, reference.iterations * live);
+            for solver in [ViSolver::PolicyIteration, ViSolver::Sweeps] {
+                let vi = value_iteration_with(
+                    &w,
+                    reward,
+                    &p,
+                    &ViOptions { order: SweepOrder::Value, solver, init: None },
+                )
+                .unwrap();
+                let worst = vi
+                    .values
+                    .iter()
+                    .zip(&reference.values)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0f64, f64::max);
+                let bound = 2.0 * tol * 0.99 / 0.01;
+                assert!(worst < bound, "{size} {dynamics:?} {solver:?}: {worst:e}");
+                assert!(vi.residual < tol);
+                if !dynamics.slippery {
+                    assert!(
+                        vi.backups < vi.iterations * live,
+                        "{size}: the worklist skipped nothing ({} backups in {} passes)",
+                        vi.backups,
+                        vi.iterations
+                    );
+                }
+                for s in 0..w.n_states() {
+                    let q = &reference.q[4 * s..4 * s + 4];
+                    let best = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    let second =
+                        q.iter().copied().filter(|&x| x < best - 1e-6).fold(f64::NEG_INFINITY, f64::max);
+                    let clear = q.iter().filter(|&&x| x > best - 1e-6).count() == 1 && best - second > 1e-6;
+                    if clear {
+                        assert_eq!(vi.policy[s], reference.policy[s], "{size} {dynamics:?} state {s}");
+                    }
+                }
+            }
+        }
     }
 }
