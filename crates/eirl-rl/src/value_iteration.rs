@@ -50,7 +50,7 @@ pub enum SweepOrder {
     Auto,
     /// Outwards from the goals, then by decreasing value (issue 10): the first sweep visits the
     /// states by BFS distance to the nearest goal (4 moves, holes as walls); the states are then
-    /// re-sorted by their values, highest first, after the passes 1, 2, 4, … 16, so that the
+    /// re-sorted by their values, highest first, after the passes 1, 4 and 16, so that the
     /// likeliest next state of a greedy move is (nearly always) swept before the state itself and
     /// a sweep carries the values from the goals across the whole map. The sweeps run through the
     /// model's two stages ([`eirl_gridworld::FactoredModel`]: the move, then the wind's push),
@@ -743,15 +743,15 @@ const RATES: usize = 2;
 /// The worklist passes a change of `Y(u)` on to `u`'s readers once it reaches this share of
 /// `tol` (our choice: smaller changes are left for the confirming full sweep).
 const THETA: f64 = 0.25;
-/// The value order is refreshed (the states re-sorted by their current values) after the passes
-/// `1, 2, 4, …` up to this one: early values order the states roughly, and a stale order makes
-/// the sweeps lag (at 256×256, det + wind, γ = 0.99: 53 sweeps' worth of backups with one
-/// re-sort, 20 with re-sorts up to pass 16; our measurements, ARCHITECTURE.md).
-const RESORT_UNTIL: usize = 16;
+/// The passes after which the value order is refreshed (the states re-sorted by their current
+/// values): early values order the states roughly, and a stale order makes the sweeps lag. At
+/// 256×256, det + wind, γ = 0.99: 53 sweeps' worth of backups with the one re-sort after pass 1,
+/// 16–18 with re-sorts up to pass 16; each re-sort copies the stages once (our measurements,
+/// ARCHITECTURE.md).
+const RESORTS: [usize; 3] = [1, 4, 16];
 
 /// [`SweepOrder::Value`]: forward Gauss–Seidel passes through the model's two stages
-/// ([`Stages`]), first by goal distance, then by value (re-sorted after the passes 1, 2, 4, … up
-/// to [`RESORT_UNTIL`]). After the first pass only the states whose inputs moved are revisited (a
+/// ([`Stages`]), first by goal distance, then by value (re-sorted after the passes in [`RESORTS`]). After the first pass only the states whose inputs moved are revisited (a
 /// worklist, [`THETA`]); when none are left, `Y` is recomputed from the values and a full sweep
 /// on it decides whether to stop (every change below `tol`) or to go on. A policy solve runs when
 /// the passes are slow ([`SLOW_RATE`]) and [`ViSolver::PolicyIteration`] is asked for.
@@ -831,7 +831,7 @@ fn value_ordered(
         rates[RATES - 1] = residual / previous;
         previous = residual;
         let mean_rate = rates.iter().product::<f64>().powf(1.0 / RATES as f64);
-        if iterations.is_power_of_two() && iterations <= RESORT_UNTIL && !(warm && iterations == 1) {
+        if RESORTS.contains(&iterations) && !(warm && iterations == 1) {
             // Re-sort by value: the likeliest next state of a greedy move comes first.
             let mut idx: Vec<u32> = (0..live as u32).collect();
             by_value(&mut idx, |i| x[i as usize]);

@@ -316,7 +316,7 @@ fn the_value_order_solves_a_deterministic_map_in_two_sweeps() {
     }
 }
 
-/// On maps large enough for the value order's re-sorts (after passes 1, 2, 4, 8, 16) and its
+/// On maps large enough for the value order's re-sorts (after passes 1, 4 and 16) and its
 /// worklist to act, it reaches the state-order sweeps' fixed point, with fewer backups than
 /// full sweeps would make, and the same greedy policy wherever the Q values are not near a tie.
 #[test]
