@@ -3,8 +3,10 @@
 On the random maps ``GridMap.random(N, 0.8, 7)`` with wind 0.1, gamma = 0.99, tol = 1e-8
 (issue 10's setting), for deterministic moves + wind and slippery moves (success 1/3) + wind:
 
-* ``eirl.value_iteration`` (the default: Gauss-Seidel sweeps in decreasing order of value, with
-  policy solves when the sweeps are slow);
+* ``eirl.value_iteration`` (the default, ``order="auto"``: on deterministic moves Gauss-Seidel
+  passes in decreasing order of value through the model's two stages, revisiting only the states
+  whose inputs moved, and reported as passes and as sweeps' worth of backups; on slippery ones
+  alternating sweeps with policy solves);
 * the previous default (``order="alternating"``: alternating sweeps + a solve after each policy
   change) and the solver before issue 10 (``solver="sweeps", order="state"``), in the same run;
 * the peer a user would write: Jacobi value iteration with ``scipy.sparse`` on the same CSR model
@@ -18,7 +20,8 @@ Prints a table and writes the figures as JSON (``--json``, read by ``plot_speed.
 Usage: ``python benches/python/bench_planning.py [--sizes 64,128,256] [--json out.json]
 [--no-old] [--no-scipy]`` (``--no-old`` skips both older solvers). Timings are the best of ``--repeats`` runs (one run above 256²); the
 step-limited evaluation (limit 2·S, which a wandering policy runs to the end) is timed up to
-``--limit-eval-max`` (256).
+``--limit-eval-max`` (256). The first solve on a world also builds its two-stage model
+(``GridWorld`` keeps it): a single run, as above 256², includes that build.
 """
 
 from __future__ import annotations
@@ -109,7 +112,13 @@ def main() -> None:
             row: dict[str, Any] = {"n": n, "dynamics": "slippery+wind" if slippery else "deterministic+wind"}
             reps = args.repeats if n <= 256 else 1
             t_new, res = best_of(reps, lambda: eirl.value_iteration(world, GAMMA, TOL, full=True))
-            row.update(vi_s=t_new, sweeps=res.iterations, linear_iterations=res.linear_iterations)
+            live = sum(t not in "HG" for t in "".join(m.to_rows()))
+            row.update(
+                vi_s=t_new,
+                sweeps=res.iterations,
+                backup_sweeps=res.backups / live,
+                linear_iterations=res.linear_iterations,
+            )
             if not args.no_old:
                 t_alt, alt = best_of(
                     reps, lambda: eirl.value_iteration(world, GAMMA, TOL, full=True, order="alternating")
@@ -137,8 +146,8 @@ def main() -> None:
             rows.append(row)
             parts = [
                 f"{n:>5}² {row['dynamics']:<18}",
-                f"VI {t_new * 1e3:9.1f} ms ({res.iterations} sweeps + {res.linear_iterations} linear its,"
-                f" = {row['vi_in_sweeps']:.0f} CSR sweeps)",
+                f"VI {t_new * 1e3:9.1f} ms ({res.iterations} passes, {row['backup_sweeps']:.1f} sweeps of backups"
+                f" + {res.linear_iterations} linear its, = {row['vi_in_sweeps']:.0f} CSR sweeps)",
             ]
             if "alt_s" in row:
                 parts.append(

@@ -55,8 +55,8 @@ pub enum SweepOrder {
     /// a sweep carries the values from the goals across the whole map. The sweeps run through the
     /// model's two stages ([`eirl_gridworld::FactoredModel`]: the move, then the wind's push),
     /// copied into that order, with each action's self-loop solved exactly in its backup; after
-    /// the first pass only the states whose inputs moved are revisited, and a full sweep decides
-    /// the stop (see [`value_iteration`]).
+    /// the sweeps have brought the largest change down to `10⁵ · tol`, only the states whose
+    /// inputs moved are revisited, and a full sweep decides the stop (see [`value_iteration`]).
     Value,
     /// State order, forwards and backwards on alternate sweeps (symmetric Gauss–Seidel): values
     /// flow both ways across the map in two sweeps, and each sweep streams through the model in
@@ -402,9 +402,12 @@ struct Stages {
     readers: Vec<u32>,
     /// `Σ_t W[u, t] r(t)` by position: `Y` at `V = 0`.
     base: Vec<f64>,
-    /// Row `4 i + a`: `[1 / (1 − g), g / (1 − g)]` for the action's self-loop `g = γ T[s, a, s]`
-    /// (`[1, 0]` when `g` is 0 or 1), so that `Q' = a Q − c V(s)`.
-    solved: Vec<[f64; 2]>,
+    /// Row `4 i + a`: `k = 1 / (1 − g)` for the action's self-loop `g = γ T[s, a, s]` (1 when `g`
+    /// is 0 or 1), so that `Q' = k Q − (k − 1) V(s)`.
+    solved: Vec<f64>,
+    /// Whether every move row is one cell with probability 1 (no slip): then `m_off` and `m_p`
+    /// are not read.
+    unit: bool,
 }
 
 /// What [`Stages::new`] and [`Stages::permuted`] call their allocations.
@@ -427,7 +430,7 @@ impl Stages {
         let mut m_off = limits::try_vec::<u32>(STAGES, 4 * live + 1)?;
         let mut m_col = limits::try_vec::<u32>(STAGES, move_nnz)?;
         let mut m_p = limits::try_vec::<f64>(STAGES, move_nnz)?;
-        let mut solved = limits::try_vec::<[f64; 2]>(STAGES, 4 * live)?;
+        let mut solved = limits::try_vec::<f64>(STAGES, 4 * live)?;
         m_off.push(0);
         for &s in order {
             for a in 0..4 {
@@ -441,7 +444,7 @@ impl Stages {
                     stay += to.iter().zip(pw).map(|(&t, &p)| if t == s { pu * p } else { 0.0 }).sum::<f64>();
                 }
                 let g = gamma * stay;
-                solved.push(if g > 0.0 && g < 1.0 { [1.0 / (1.0 - g), g / (1.0 - g)] } else { [1.0, 0.0] });
+                solved.push(if g > 0.0 && g < 1.0 { 1.0 / (1.0 - g) } else { 1.0 });
             }
         }
         let mut base = limits::try_vec::<f64>(STAGES, n)?;
@@ -476,7 +479,22 @@ impl Stages {
             }
         }
         let (rd_off, readers) = readers_of(live, &m_off, &m_col)?;
-        Ok(Self { cells, live, m_off, m_col, m_p, wt_off, wt_from, wt_w, rd_off, readers, base, solved })
+        let unit = m_col.len() == 4 * live && m_p.iter().all(|&p| p == 1.0);
+        Ok(Self {
+            cells,
+            live,
+            m_off,
+            m_col,
+            m_p,
+            wt_off,
+            wt_from,
+            wt_w,
+            rd_off,
+            readers,
+            base,
+            solved,
+            unit,
+        })
     }
 
     /// The same stages with the live states re-ordered: new position `k` is old position
@@ -498,7 +516,7 @@ impl Stages {
         let mut base = limits::try_vec::<f64>(STAGES, n)?;
         base.extend(idx.iter().map(|&o| self.base[o as usize]));
         base.extend_from_slice(&self.base[live..]);
-        let mut solved = limits::try_vec::<[f64; 2]>(STAGES, 4 * live)?;
+        let mut solved = limits::try_vec::<f64>(STAGES, 4 * live)?;
         for &o in idx {
             let o = 4 * o as usize;
             solved.extend_from_slice(&self.solved[o..o + 4]);
@@ -507,7 +525,21 @@ impl Stages {
         let (wt_off, wt_from, wt_w) =
             permute_rows(idx, &inv, 1, &self.wt_off, &self.wt_from, Some(&self.wt_w))?;
         let (rd_off, readers, _) = permute_rows(idx, &inv, 1, &self.rd_off, &self.readers, None)?;
-        Ok(Self { cells, live, m_off, m_col, m_p, wt_off, wt_from, wt_w, rd_off, readers, base, solved })
+        Ok(Self {
+            cells,
+            live,
+            m_off,
+            m_col,
+            m_p,
+            wt_off,
+            wt_from,
+            wt_w,
+            rd_off,
+            readers,
+            base,
+            solved,
+            unit: self.unit,
+        })
     }
 
     /// `Y = base + γ W V` exactly, from the live values `x` by position (the sweeps then keep
@@ -525,6 +557,9 @@ impl Stages {
     /// `Σ_k M[i, a, k] z[k]`: row `4 i + a` of the move stage against `z` (by position).
     #[inline]
     fn moved(&self, row: usize, z: &[f64]) -> f64 {
+        if self.unit {
+            return z[self.m_col[row] as usize];
+        }
         let (lo, hi) = (self.m_off[row] as usize, self.m_off[row + 1] as usize);
         self.m_col[lo..hi].iter().zip(&self.m_p[lo..hi]).map(|(&j, &p)| p * z[j as usize]).sum()
     }
@@ -571,8 +606,8 @@ impl Stages {
             let (mut best, mut arg) = (f64::NEG_INFINITY, 0u8);
             for a in 0..4 {
                 let row = 4 * i + a;
-                let [sa, sc] = self.solved[row];
-                let q = sa * self.moved(row, y) - sc * x[i];
+                let k = self.solved[row];
+                let q = k * self.moved(row, y) - (k - 1.0) * x[i];
                 if q > best {
                     (best, arg) = (q, a as u8);
                 }
@@ -714,8 +749,8 @@ impl Operator for PolicyOperator<'_> {
         t.fill(0.0);
         for i in 0..self.st.live {
             let row = 4 * i + usize::from(self.greedy[i]);
-            // `solved[row][0] = 1 / (1 − γ T[s, a, s])` (policy solves run only for γ < 1).
-            let yi = (b[i] + self.st.moved(row, &t)) * self.st.solved[row][0];
+            // `solved[row] = 1 / (1 − γ T[s, a, s])` (policy solves run only for γ < 1).
+            let yi = (b[i] + self.st.moved(row, &t)) * self.st.solved[row];
             y[i] = yi;
             self.st.push_into(i, yi, &mut t);
         }
@@ -743,6 +778,10 @@ const RATES: usize = 2;
 /// The worklist passes a change of `Y(u)` on to `u`'s readers once it reaches this share of
 /// `tol` (our choice: smaller changes are left for the confirming full sweep).
 const THETA: f64 = 0.25;
+/// The worklist starts once a full sweep's largest change is below this many `tol` (before,
+/// nearly every state moves in every pass, and marking costs more than it saves: 256×256 det +
+/// wind, 104 ms against 148 ms with the worklist from the first pass; ARCHITECTURE.md).
+const WORKLIST_BELOW: f64 = 1e5;
 /// The passes after which the value order is refreshed (the states re-sorted by their current
 /// values): early values order the states roughly, and a stale order makes the sweeps lag. At
 /// 256×256, det + wind, γ = 0.99: 53 sweeps' worth of backups with the one re-sort after pass 1,
@@ -751,8 +790,9 @@ const THETA: f64 = 0.25;
 const RESORTS: [usize; 3] = [1, 4, 16];
 
 /// [`SweepOrder::Value`]: forward Gauss–Seidel passes through the model's two stages
-/// ([`Stages`]), first by goal distance, then by value (re-sorted after the passes in [`RESORTS`]). After the first pass only the states whose inputs moved are revisited (a
-/// worklist, [`THETA`]); when none are left, `Y` is recomputed from the values and a full sweep
+/// ([`Stages`]), first by goal distance, then by value (re-sorted after the passes in [`RESORTS`]). Once a pass's largest change is below
+/// [`WORKLIST_BELOW`]` · tol`, only the states whose inputs moved are revisited (a worklist,
+/// [`THETA`]); when none are left, `Y` is recomputed from the values and a full sweep
 /// on it decides whether to stop (every change below `tol`) or to go on. A policy solve runs when
 /// the passes are slow ([`SLOW_RATE`]) and [`ViSolver::PolicyIteration`] is asked for.
 fn value_ordered(
@@ -797,6 +837,9 @@ fn value_ordered(
         pending.fill(0.0);
     };
     mark_all(&mut active, &mut pending);
+    // Full sweeps without marking while the residual is large (nearly every state moves then),
+    // the worklist below `WORKLIST_BELOW · tol`.
+    let mut marking = false;
     let theta = THETA * params.tol;
     // Whether the coming pass visits every state, and whether it starts from an exact `Y`.
     let (mut full, mut exact) = (true, true);
@@ -807,12 +850,28 @@ fn value_ordered(
         iterations += 1;
         let (was_full, was_exact) = (full, exact);
         let (changed, visited);
-        (residual, changed, visited) = st.pass(&mut x, &mut y, &mut greedy, &mut active, &mut pending, theta);
+        (residual, changed, visited) = st.pass(
+            &mut x,
+            &mut y,
+            &mut greedy,
+            &mut active,
+            &mut pending,
+            if marking { theta } else { f64::INFINITY },
+        );
         backups += visited;
         (full, exact) = (false, false);
         unsolved |= changed;
         if residual.is_nan() || (was_full && was_exact && residual < params.tol) {
             break;
+        }
+        if !marking && residual >= WORKLIST_BELOW * params.tol {
+            // Unmarked: the next pass is a full sweep again.
+            mark_all(&mut active, &mut pending);
+            full = true;
+        } else if !marking {
+            marking = true;
+            mark_all(&mut active, &mut pending);
+            full = true;
         }
         if active.iter().all(|&w| w == 0) {
             // Nothing left to pass on: a full sweep from the recomputed `Y` decides. A full
