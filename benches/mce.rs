@@ -3,7 +3,9 @@
 //! `benches/python/bench_mce.py` compares with `imitation`'s `mce_partition_fh` +
 //! `mce_occupancy_measures` — and whole MCE runs on the 8×8 map (five safe expert paths) and a
 //! random 64×64 map (an A* path), discounted, with their iterations printed. Throughput: state-steps
-//! (`S × H`) for the iteration benches, evaluations for the whole runs.
+//! (`S × H`) for the iteration benches, evaluations for the whole runs. `cargo test --benches`
+//! (no `--bench`: each bench once) takes a 16×16 random map in place of the 64×64 one, whose
+//! whole run takes seconds.
 //!
 //! Run: `cargo bench -p eirl-benches --bench mce -- --noplot`.
 
@@ -63,7 +65,8 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(rep.evaluations as u64));
     g.bench_function("run_8x8", |b| b.iter(|| mce_irl(black_box(&world), &phi, &demos, &mce).expect("run")));
 
-    let big = GridWorld::deterministic(GridMap::random(64, 0.8, 1).expect("random map")).expect("world");
+    let side = if std::env::args().any(|a| a == "--bench") { 64 } else { 16 };
+    let big = GridWorld::deterministic(GridMap::random(side, 0.8, 1).expect("random map")).expect("world");
     let big_phi = Features::default_for(big.map());
     let path = eirl_rl::astar(big.map()).expect("a path");
     let steps = path
@@ -76,7 +79,7 @@ fn bench(c: &mut Criterion) {
     let big_demos = Demonstrations::new(vec![Trajectory { meta: Default::default(), steps }]);
     let rep = mce_irl(&big, &big_phi, &big_demos, &mce).expect("run");
     println!(
-        "64x64 MCE: {} after {} iterations ({} soft backups + occupancies), gradient norm {:.1e}, {:.1} ms",
+        "{side}x{side} MCE: {} after {} iterations ({} soft backups + occupancies), gradient norm {:.1e}, {:.1} ms",
         rep.status.as_str(),
         rep.iterations,
         rep.evaluations,
@@ -84,7 +87,7 @@ fn bench(c: &mut Criterion) {
         rep.total_time * 1e3
     );
     g.throughput(Throughput::Elements(rep.evaluations as u64));
-    g.bench_function("run_64x64", |b| {
+    g.bench_function(format!("run_{side}x{side}"), |b| {
         b.iter(|| mce_irl(black_box(&big), &big_phi, &big_demos, &mce).expect("run"))
     });
     g.finish();

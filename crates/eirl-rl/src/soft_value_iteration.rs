@@ -17,6 +17,7 @@
 use crate::error::{Error, Result, ensure};
 use crate::reward::Reward;
 use eirl_gridworld::GridWorld;
+use multiversion::multiversion;
 
 /// The bound on the occupancy mass the discounted power series leaves out.
 const OCCUPANCY_TOL: f64 = 1e-12;
@@ -127,13 +128,17 @@ impl SoftValueIteration {
 }
 
 /// The model's rows of the non-terminal states, grouped by state and target: live state `i`
-/// (the `i`-th non-terminal state) reaches the targets `to[j]`, `off[i] ≤ j < off[i + 1]`, each
-/// once, with the probabilities `c[j][a] = T[s, a, to[j]]` of the four actions side by side. On a
+/// (the `i`-th non-terminal state) reaches the targets `to[j]`, `i·width ≤ j < i·width + len[i]`,
+/// each once, with the probabilities `c[j][a] = T[s, a, to[j]]` of the four actions side by side. On a
 /// slippery map a state has at most five targets for its twelve entries: the backup reads each
 /// target's value once for the four actions, and the occupancy pushes a state's mass to each
-/// target once.
+/// target once. Every state's row is padded to the same number of targets (probability 0), so
+/// that the backup's loop over them runs the same count each time.
 struct Rows {
-    off: Vec<usize>,
+    /// Targets per live state after padding: the most any live state has.
+    width: usize,
+    /// Each live state's own number of targets (the first ones of its padded row).
+    len: Vec<usize>,
     to: Vec<u32>,
     c: Vec<[f64; 4]>,
 }
@@ -141,35 +146,45 @@ struct Rows {
 impl Rows {
     fn new(world: &GridWorld, live: &[usize]) -> Self {
         let model = world.model();
-        let mut off = Vec::with_capacity(live.len() + 1);
-        let (mut to, mut c) = (Vec::new(), Vec::<[f64; 4]>::new());
-        off.push(0);
+        let mut grouped: Vec<Vec<(u32, [f64; 4])>> = Vec::with_capacity(live.len());
         for &s in live {
-            let first = to.len();
+            let mut row: Vec<(u32, [f64; 4])> = Vec::with_capacity(8);
             for a in 0..4 {
                 let (next, prob) = model.row(s, a);
                 for (&t, &pt) in next.iter().zip(prob) {
-                    let j = match to[first..].iter().position(|&u| u == t) {
-                        Some(j) => first + j,
+                    let j = match row.iter().position(|&(u, _)| u == t) {
+                        Some(j) => j,
                         None => {
-                            to.push(t);
-                            c.push([0.0; 4]);
-                            to.len() - 1
+                            row.push((t, [0.0; 4]));
+                            row.len() - 1
                         }
                     };
-                    c[j][a] += pt;
+                    row[j].1[a] += pt;
                 }
             }
-            off.push(to.len());
+            grouped.push(row);
         }
-        Self { off, to, c }
+        // Every state padded to the same number of targets (probability 0, target 0), so that
+        // the loops over a state's targets run the same count each time (no mispredicted exit).
+        let width = grouped.iter().map(Vec::len).max().unwrap_or(0);
+        let (mut to, mut c) =
+            (Vec::with_capacity(width * live.len()), Vec::with_capacity(width * live.len()));
+        for row in &grouped {
+            for k in 0..width {
+                let (t, ck) = row.get(k).copied().unwrap_or((0, [0.0; 4]));
+                to.push(t);
+                c.push(ck);
+            }
+        }
+        let len = grouped.iter().map(Vec::len).collect();
+        Self { width, len, to, c }
     }
 
     /// `Σ_j c[j] w[to[j]]` over live state `i`'s targets: its four `Q(s, a)` for
     /// `w = r + γ V_next`.
     #[inline(always)]
     fn q_row(&self, i: usize, w: &[f64]) -> [f64; 4] {
-        let (lo, hi) = (self.off[i], self.off[i + 1]);
+        let (lo, hi) = (i * self.width, (i + 1) * self.width);
         let mut acc = [0.0; 4];
         for (&t, c) in self.to[lo..hi].iter().zip(&self.c[lo..hi]) {
             let wt = w[t as usize];
@@ -181,7 +196,7 @@ impl Rows {
     }
 
     /// `next = γ P̃_πᵀ x` for policy slice `pi` (`S × 4`), the rows of terminal states left out
-    /// (their mass is absorbed); states without mass are skipped.
+    /// (their mass is absorbed); states without mass are skipped, and so is the padding.
     #[inline]
     fn propagate(&self, live: &[usize], pi: &[f64], gamma: f64, x: &[f64], next: &mut [f64]) {
         next.fill(0.0);
@@ -192,7 +207,8 @@ impl Rows {
             let xs = gamma * x[s];
             let ps = &pi[4 * s..4 * s + 4];
             let w = [ps[0] * xs, ps[1] * xs, ps[2] * xs, ps[3] * xs];
-            let (lo, hi) = (self.off[i], self.off[i + 1]);
+            let lo = i * self.width;
+            let hi = lo + self.len[i];
             for (&t, c) in self.to[lo..hi].iter().zip(&self.c[lo..hi]) {
                 next[t as usize] += (c[0] * w[0] + c[1] * w[1]) + (c[2] * w[2] + c[3] * w[3]);
             }
@@ -252,7 +268,7 @@ impl Ell {
 
 /// `(m, e, Σe)` with `m = max_a Q(s,a)` and `e_a = exp(Q(s,a) − m)` (exactly 1 for the
 /// maximum), so that `V = m + ln Σe` and `π_a = e_a / Σe`.
-#[inline]
+#[inline(always)]
 fn shifted_exp(qa: &[f64; 4]) -> (f64, [f64; 4], f64) {
     let m = qa.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     // Written out: `qa.map(..)` is not inlined (a call per element, no vectorisation).
@@ -266,31 +282,59 @@ fn shifted_exp(qa: &[f64; 4]) -> (f64, [f64; 4], f64) {
 }
 
 /// `V(s)` of one soft backup, without `Q` or `π`.
-#[inline]
+#[inline(always)]
 fn backup_value(ell: &Ell, gamma: f64, v: &[f64], s: usize) -> f64 {
     let (m, _, z) = shifted_exp(&ell.q_row(gamma, v, s));
     m + fast::ln(z)
 }
 
-/// Scratch of [`backup_all`]: the live states' rows, compact (`L × 4` and `L`).
+/// `max_a Q(s,a)` by comparisons (one instruction each, where `f64::max` takes three to handle
+/// NaN): the same value for any `Q` without NaN, and a NaN `Q` (only after an overflow of finite
+/// rewards) makes `V` NaN either way.
+#[inline(always)]
+fn max4(qa: &[f64; 4]) -> f64 {
+    let hi = |a: f64, b: f64| if a > b { a } else { b };
+    hi(hi(qa[0], qa[1]), hi(qa[2], qa[3]))
+}
+
+/// `e_a = exp(Q(s,a) − m)` for `m = max_a Q(s,a)`: four independent chains
+/// side by side, which the compiler vectorises as one (the table reads are four loads; a loop of
+/// `exp` over a slice would need a gather, which the loop vectoriser declines on AVX targets).
+#[inline(always)]
+fn exp_shifted(qa: &[f64; 4], m: f64) -> [f64; 4] {
+    [
+        fast::exp_nonpositive(qa[0] - m),
+        fast::exp_nonpositive(qa[1] - m),
+        fast::exp_nonpositive(qa[2] - m),
+        fast::exp_nonpositive(qa[3] - m),
+    ]
+}
+
+/// Scratch of [`backup_all`]: the live states' rows packed together (`L × 4` and `L`).
 struct Scratch {
+    /// `exp(Q(s,a) − max_a Q(s,a))`.
     e: Vec<f64>,
+    /// `max_a Q(s,a)`.
     m: Vec<f64>,
-    v: Vec<f64>,
+    /// `Σ_a e`.
+    z: Vec<f64>,
+    /// `ln Σ_a e`.
+    lz: Vec<f64>,
 }
 
 impl Scratch {
     fn new(live: usize) -> Self {
-        Self { e: vec![0.0; 4 * live], m: vec![0.0; live], v: vec![0.0; live] }
+        Self { e: vec![0.0; 4 * live], m: vec![0.0; live], z: vec![0.0; live], lz: vec![0.0; live] }
     }
 }
 
-/// One soft backup of every state from `w = r + γ V_next`, in passes over the
-/// live states' rows packed together so that the `exp` and `ln` loops vectorise: `Q` and
-/// `e ← Q − max_a Q`, then `e ← exp e` over all rows, then `V = max + ln Σ_a e` and
-/// `π = e / Σ_a e`. Terminal rows get `Q = 0` (left as they are: the caller's arrays start at 0),
-/// `π = 1/4` and `V = 0` (left as is too).
+/// One soft backup of every state from `w = r + γ V_next`, in passes over the live states' rows
+/// packed together: `Q`, `e = exp(Q − max_a Q)` and `Σ_a e` state by state (the four actions
+/// side by side), then `ln Σ_a e` over all states (a loop that vectorises), then
+/// `π = e / Σ_a e` and `V = max + ln Σ_a e`. Terminal rows get `Q = 0` (left as they are: the
+/// caller's arrays start at 0), `π = 1/4` and `V = 0` (left as is too).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn backup_all(
     rows: &Rows,
     live: &[usize],
@@ -301,37 +345,115 @@ fn backup_all(
     v: &mut [f64],
     scratch: &mut Scratch,
 ) {
-    let Scratch { e, m, v: vc } = scratch;
-    for (i, ((&s, es), ms)) in live.iter().zip(e.chunks_exact_mut(4)).zip(m.iter_mut()).enumerate() {
+    let Scratch { e, m, z, lz } = scratch;
+    // Two states at a time: eight independent `exp` chains side by side.
+    let mut i = 0;
+    for ((pair, es), ms) in live.chunks_exact(2).zip(e.chunks_exact_mut(8)).zip(m.chunks_exact_mut(2)) {
+        let (qa, qb) = (rows.q_row(i, w), rows.q_row(i + 1, w));
+        q[4 * pair[0]..4 * pair[0] + 4].copy_from_slice(&qa);
+        q[4 * pair[1]..4 * pair[1] + 4].copy_from_slice(&qb);
+        let (ma, mb) = (max4(&qa), max4(&qb));
+        let x =
+            [qa[0] - ma, qa[1] - ma, qa[2] - ma, qa[3] - ma, qb[0] - mb, qb[1] - mb, qb[2] - mb, qb[3] - mb];
+        let mut ex = [0.0; 8];
+        for k in 0..8 {
+            ex[k] = fast::exp_nonpositive(x[k]);
+        }
+        es.copy_from_slice(&ex);
+        ms.copy_from_slice(&[ma, mb]);
+        i += 2;
+    }
+    if let Some(&s) = live.get(i) {
         let qa = rows.q_row(i, w);
         q[4 * s..4 * s + 4].copy_from_slice(&qa);
-        let mx = f64::max(f64::max(qa[0], qa[1]), f64::max(qa[2], qa[3]));
+        let mx = max4(&qa);
+        e[4 * i..4 * i + 4].copy_from_slice(&exp_shifted(&qa, mx));
+        m[i] = mx;
+    }
+    for ((&s, es), zs) in live.iter().zip(e.chunks_exact(4)).zip(z.iter_mut()) {
+        let sum = (es[0] + es[1]) + (es[2] + es[3]);
+        let inv = 1.0 / sum;
+        let ps = &mut pi[4 * s..4 * s + 4];
         for a in 0..4 {
-            es[a] = qa[a] - mx;
+            ps[a] = es[a] * inv;
         }
-        *ms = mx;
+        *zs = sum;
     }
-    for x in e.iter_mut() {
-        *x = fast::exp_nonpositive(*x);
+    for (l, &zs) in lz.iter_mut().zip(z.iter()) {
+        *l = fast::ln(zs);
     }
-    for (es, zs) in e.chunks_exact_mut(4).zip(vc.iter_mut()) {
-        let z = (es[0] + es[1]) + (es[2] + es[3]);
-        let inv = 1.0 / z;
-        for x in es.iter_mut() {
-            *x *= inv;
-        }
-        *zs = z;
-    }
-    for (vs, &ms) in vc.iter_mut().zip(m.iter()) {
-        *vs = ms + fast::ln(*vs);
-    }
-    for ((&s, es), &vs) in live.iter().zip(e.chunks_exact(4)).zip(vc.iter()) {
-        pi[4 * s..4 * s + 4].copy_from_slice(es);
-        v[s] = vs;
+    for ((&s, &ms), &l) in live.iter().zip(m.iter()).zip(lz.iter()) {
+        v[s] = ms + l;
     }
     for &s in terminal {
         pi[4 * s..4 * s + 4].fill(0.25);
     }
+}
+
+/// The finite-horizon backward pass: `V_t`, `Q_t` and `π_t` for `t = H−1 … 0` from `V_H = 0`,
+/// into `values` (`H × S`), `q` and `policy` (`H × S × 4`; `q` and `values` zero on entry).
+///
+/// Compiled per instruction set (AVX-512, AVX2, AVX, NEON, baseline) and chosen at run time by
+/// `multiversion`, as the decoder's forward pass is: the passes of [`backup_all`] (and its `exp`
+/// and `ln`) vectorise four or eight lanes wide where the CPU allows, two in the portable
+/// baseline. No floating-point contraction is enabled, so every version returns the same bits.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+avx",
+    "aarch64+neon"
+))]
+#[allow(clippy::too_many_arguments)]
+fn backward(
+    rows: &Rows,
+    live: &[usize],
+    terminal: &[usize],
+    r: &[f64],
+    gamma: f64,
+    values: &mut [f64],
+    q: &mut [f64],
+    policy: &mut [f64],
+) {
+    let n = r.len();
+    let mut scratch = Scratch::new(live.len());
+    // w = r + γ V_{t+1}, from V_H = 0.
+    let mut w = r.to_vec();
+    for ((v_t, q_t), pi_t) in
+        values.chunks_exact_mut(n).zip(q.chunks_exact_mut(4 * n)).zip(policy.chunks_exact_mut(4 * n)).rev()
+    {
+        backup_all(rows, live, terminal, &w, q_t, pi_t, v_t, &mut scratch);
+        for ((wt, &rt), &vt) in w.iter_mut().zip(r).zip(v_t.iter()) {
+            *wt = rt + gamma * vt;
+        }
+    }
+}
+
+/// The discounted Gauss–Seidel sweeps over the live states in place on `v`, until
+/// `γ/(1−γ) · max |ΔV| < tol` or `max_iter` sweeps: `(sweeps, last residual)`. Compiled per
+/// instruction set as [`backward`] is.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+avx",
+    "aarch64+neon"
+))]
+fn sweeps(ell: &Ell, live: &[usize], gamma: f64, tol: f64, max_iter: usize, v: &mut [f64]) -> (usize, f64) {
+    let factor = if gamma > 0.0 { gamma / (1.0 - gamma) } else { 0.0 };
+    let mut iterations = 0;
+    let mut residual = f64::INFINITY;
+    while iterations < max_iter {
+        iterations += 1;
+        residual = 0.0;
+        for &s in live {
+            let new = backup_value(ell, gamma, v, s);
+            residual = f64::max(residual, (new - v[s]).abs());
+            v[s] = new;
+        }
+        if residual * factor < tol {
+            break;
+        }
+    }
+    (iterations, residual)
 }
 
 /// Soft value iteration for the per-state entry reward `state_reward` (one finite value per
@@ -395,18 +517,7 @@ pub fn soft_value_iteration_from(
             let mut values = vec![0.0; h * n];
             let mut q = vec![0.0; h * n * 4];
             let mut policy = vec![0.0; h * n * 4];
-            let mut scratch = Scratch::new(live.len());
-            // w = r + γ V_{t+1}, from V_H = 0.
-            let mut w = r.to_vec();
-            for t in (0..h).rev() {
-                let v_t = &mut values[t * n..(t + 1) * n];
-                let q_t = &mut q[t * 4 * n..(t + 1) * 4 * n];
-                let pi_t = &mut policy[t * 4 * n..(t + 1) * 4 * n];
-                backup_all(&rows, &live, &terminal, &w, q_t, pi_t, v_t, &mut scratch);
-                for ((wt, &rt), &vt) in w.iter_mut().zip(r).zip(v_t.iter()) {
-                    *wt = rt + gamma * vt;
-                }
-            }
+            backward(&rows, &live, &terminal, r, gamma, &mut values, &mut q, &mut policy);
             Ok(SoftValueIteration {
                 horizon: Some(h),
                 n_states: n,
@@ -430,21 +541,8 @@ pub fn soft_value_iteration_from(
             // no per-target re-reads) is the faster one on deterministic maps, where the grouped
             // one would do four times the work.
             let ell = Ell::new(world, r);
+            let (iterations, residual) = sweeps(&ell, &live, gamma, params.tol, params.max_iter, &mut v);
             let factor = if gamma > 0.0 { gamma / (1.0 - gamma) } else { 0.0 };
-            let mut iterations = 0;
-            let mut residual = f64::INFINITY;
-            while iterations < params.max_iter {
-                iterations += 1;
-                residual = 0.0;
-                for &s in &live {
-                    let new = backup_value(&ell, gamma, &v, s);
-                    residual = f64::max(residual, (new - v[s]).abs());
-                    v[s] = new;
-                }
-                if residual * factor < params.tol {
-                    break;
-                }
-            }
             if residual.is_nan() || residual * factor >= params.tol {
                 return Err(Error::NotConverged { iterations, residual, tol: params.tol });
             }
@@ -477,17 +575,8 @@ fn check_stochastic(policy: &[f64], n: usize, horizon: Option<usize>) -> Result<
             why: "give action probabilities per state (and per time step with a horizon)",
         });
     };
-    // A branch-free pass first (every entry ≥ 0 rules out NaN and −∞, a sum within 1e-9 of 1
-    // rules out +∞); the row at fault is looked for only when it fails.
-    let ok = policy.chunks_exact(4).fold(true, |ok, row| {
-        let sum: f64 = row.iter().sum();
-        ok & (row[0] >= 0.0)
-            & (row[1] >= 0.0)
-            & (row[2] >= 0.0)
-            & (row[3] >= 0.0)
-            & ((sum - 1.0).abs() <= 1e-9)
-    });
-    if ok {
+    // A branch-free pass first; the row at fault is looked for only when it fails.
+    if all_distributions(policy) {
         return Ok(slices);
     }
     for (i, row) in policy.chunks_exact(4).enumerate() {
@@ -501,6 +590,26 @@ fn check_stochastic(policy: &[f64], n: usize, horizon: Option<usize>) -> Result<
         }
     }
     Ok(slices)
+}
+
+/// Whether every row of four is a distribution within 1e-9, branch-free (every entry ≥ 0 rules
+/// out NaN and −∞, a sum within 1e-9 of 1 rules out +∞). Compiled per instruction set as
+/// [`backward`] is.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+avx",
+    "aarch64+neon"
+))]
+fn all_distributions(policy: &[f64]) -> bool {
+    policy.chunks_exact(4).fold(true, |ok, row| {
+        let sum: f64 = row.iter().sum();
+        ok & (row[0] >= 0.0)
+            & (row[1] >= 0.0)
+            & (row[2] >= 0.0)
+            & (row[3] >= 0.0)
+            & ((sum - 1.0).abs() <= 1e-9)
+    })
 }
 
 /// The state occupancy `D(s) = Σ_t γ^t P(s_t = s)` of a stochastic `policy` from the start
@@ -536,10 +645,25 @@ pub fn state_occupancy(
     let map = world.map();
     let live: Vec<usize> = (0..n).filter(|&s| !map.is_terminal(s)).collect();
     let rows = Rows::new(world, &live);
+    occupancy_sum(&rows, &live, policy, slices, gamma, horizon, map.start())
+}
+
+/// The power series of [`state_occupancy`] on checked input (`slices` policy slices of `S × 4`).
+/// Not compiled per instruction set: the wider versions of its scattered adds were slower.
+fn occupancy_sum(
+    rows: &Rows,
+    live: &[usize],
+    policy: &[f64],
+    slices: usize,
+    gamma: f64,
+    horizon: Option<usize>,
+    start: usize,
+) -> Result<Vec<f64>> {
+    let n = policy.len() / (4 * slices);
     let mut d = vec![0.0; n];
     let mut x = vec![0.0; n];
     let mut next = vec![0.0; n];
-    x[map.start()] = 1.0;
+    x[start] = 1.0;
     match horizon {
         Some(h) => {
             for t in 0..=h {
@@ -549,7 +673,7 @@ pub fn state_occupancy(
                 }
                 let slice = if slices == 1 { 0 } else { t };
                 let pi = &policy[slice * 4 * n..(slice + 1) * 4 * n];
-                rows.propagate(&live, pi, gamma, &x, &mut next);
+                rows.propagate(live, pi, gamma, &x, &mut next);
                 std::mem::swap(&mut x, &mut next);
             }
             Ok(d)
@@ -565,7 +689,7 @@ pub fn state_occupancy(
                 if mass * factor < OCCUPANCY_TOL {
                     return Ok(d);
                 }
-                rows.propagate(&live, policy, gamma, &x, &mut next);
+                rows.propagate(live, policy, gamma, &x, &mut next);
                 std::mem::swap(&mut x, &mut next);
             }
             let left: f64 = x.iter().sum();
