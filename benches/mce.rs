@@ -1,8 +1,8 @@
 //! Maximum-causal-entropy IRL benches: one MCE iteration (the soft backup over horizon 200 and
 //! the occupancy of its time-indexed policy) on the slippery 8×8 map — the unit that
 //! `benches/python/bench_mce.py` compares with `imitation`'s `mce_partition_fh` +
-//! `mce_occupancy_measures` — and whole MCE runs on the 8×8 map (five safe expert paths) and a
-//! random 64×64 map (an A* path), discounted, with their iterations printed. Throughput: state-steps
+//! `mce_occupancy_measures` — also with wind 0.1, and whole MCE runs on the 8×8 map (five safe
+//! expert paths) and a random 64×64 map (an A* path), discounted, with their iterations printed. Throughput: state-steps
 //! (`S × H`) for the iteration benches, evaluations for the whole runs. `cargo test --benches`
 //! (no `--bench`: each bench once) takes a 16×16 random map in place of the 64×64 one, whose
 //! whole run takes seconds.
@@ -38,6 +38,20 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let soft = soft_value_iteration(black_box(&slippery), &r, &params).expect("soft");
             state_occupancy(&slippery, &soft.policy, 0.99, Some(200)).expect("occupancy")
+        })
+    });
+
+    // The same with wind 0.1 (the paper's range is 0.1–0.3): the backup and the occupancy go
+    // through the model's two stages (move, then the wind's push).
+    let windy = GridWorld::new(
+        GridMap::builtin("8x8").expect("built-in map"),
+        WorldParams { dynamics: Dynamics::slippery(1.0 / 3.0, 0.1), ..Default::default() },
+    )
+    .expect("world");
+    g.bench_function("iteration_8x8_slippery_wind0.1_h200", |b| {
+        b.iter(|| {
+            let soft = soft_value_iteration(black_box(&windy), &r, &params).expect("soft");
+            state_occupancy(&windy, &soft.policy, 0.99, Some(200)).expect("occupancy")
         })
     });
 

@@ -16,7 +16,7 @@
 
 use crate::error::{Error, Result, ensure};
 use crate::reward::Reward;
-use eirl_gridworld::GridWorld;
+use eirl_gridworld::{FactoredModel, GridWorld};
 use multiversion::multiversion;
 
 /// The bound on the occupancy mass the discounted power series leaves out.
@@ -144,13 +144,19 @@ struct Rows {
 }
 
 impl Rows {
+    /// The flat model's rows.
     fn new(world: &GridWorld, live: &[usize]) -> Self {
         let model = world.model();
+        Self::from_rows(live, |s, a| model.row(s, a))
+    }
+
+    /// The rows of `row(s, a)` (targets and probabilities) for the live states.
+    fn from_rows<'m>(live: &[usize], row_of: impl Fn(usize, usize) -> (&'m [u32], &'m [f64])) -> Self {
         let mut grouped: Vec<Vec<(u32, [f64; 4])>> = Vec::with_capacity(live.len());
         for &s in live {
             let mut row: Vec<(u32, [f64; 4])> = Vec::with_capacity(8);
             for a in 0..4 {
-                let (next, prob) = model.row(s, a);
+                let (next, prob) = row_of(s, a);
                 for (&t, &pt) in next.iter().zip(prob) {
                     let j = match row.iter().position(|&(u, _)| u == t) {
                         Some(j) => j,
@@ -211,6 +217,70 @@ impl Rows {
             let hi = lo + self.len[i];
             for (&t, c) in self.to[lo..hi].iter().zip(&self.c[lo..hi]) {
                 next[t as usize] += (c[0] * w[0] + c[1] * w[1]) + (c[2] * w[2] + c[3] * w[3]);
+            }
+        }
+    }
+}
+
+/// The wind's stage of [`FactoredModel`] where the wind moves anyone: cell `u`'s row
+/// `W[u, ·]` (at most five entries: the cell and its four neighbours), padded to one width with
+/// probability 0 (target `u`). With it the finite-horizon backup is `Q = M (W (r + γV))`: `W`
+/// applied once per cell, then the move stage's grouped rows (at most four cells per state under
+/// slip), where the flat model's rows reach up to thirteen states; the occupancy's step is
+/// `Wᵀ (Mᵀ (γ D ⊙ π))`.
+struct Push {
+    width: usize,
+    to: Vec<u32>,
+    p: Vec<f64>,
+}
+
+impl Push {
+    /// The move stage's rows and the wind's stage of `world`, `None` without wind (the flat model
+    /// is then the move stage).
+    fn new(world: &GridWorld, live: &[usize]) -> Result<Option<(Rows, Self)>> {
+        if world.dynamics().wind <= 0.0 {
+            return Ok(None);
+        }
+        let f: &FactoredModel = world.factored()?;
+        let n = world.n_states();
+        let width = (0..n).map(|u| f.wind(u).0.len()).max().unwrap_or(1);
+        let (mut to, mut p) = (Vec::with_capacity(n * width), Vec::with_capacity(n * width));
+        for u in 0..n {
+            let (next, prob) = f.wind(u);
+            for k in 0..width {
+                to.push(next.get(k).copied().unwrap_or(u as u32));
+                p.push(prob.get(k).copied().unwrap_or(0.0));
+            }
+        }
+        Ok(Some((Rows::from_rows(live, |s, a| f.moves(s, a)), Self { width, to, p })))
+    }
+
+    /// `y = W w`.
+    #[inline(always)]
+    fn apply(&self, w: &[f64], y: &mut [f64]) {
+        for ((yu, to), p) in
+            y.iter_mut().zip(self.to.chunks_exact(self.width)).zip(self.p.chunks_exact(self.width))
+        {
+            let mut acc = 0.0;
+            for (&t, &pt) in to.iter().zip(p) {
+                acc += pt * w[t as usize];
+            }
+            *yu = acc;
+        }
+    }
+
+    /// `next = Wᵀ z`.
+    #[inline]
+    fn push(&self, z: &[f64], next: &mut [f64]) {
+        next.fill(0.0);
+        for ((&zu, to), p) in
+            z.iter().zip(self.to.chunks_exact(self.width)).zip(self.p.chunks_exact(self.width))
+        {
+            if zu == 0.0 {
+                continue;
+            }
+            for (&t, &pt) in to.iter().zip(p) {
+                next[t as usize] += pt * zu;
             }
         }
     }
@@ -406,6 +476,7 @@ fn backup_all(
 #[allow(clippy::too_many_arguments)]
 fn backward(
     rows: &Rows,
+    push: Option<&Push>,
     live: &[usize],
     terminal: &[usize],
     r: &[f64],
@@ -416,12 +487,20 @@ fn backward(
 ) {
     let n = r.len();
     let mut scratch = Scratch::new(live.len());
-    // w = r + γ V_{t+1}, from V_H = 0.
+    // w = r + γ V_{t+1}, from V_H = 0; y = W w under wind.
     let mut w = r.to_vec();
+    let mut y = vec![0.0; if push.is_some() { n } else { 0 }];
     for ((v_t, q_t), pi_t) in
         values.chunks_exact_mut(n).zip(q.chunks_exact_mut(4 * n)).zip(policy.chunks_exact_mut(4 * n)).rev()
     {
-        backup_all(rows, live, terminal, &w, q_t, pi_t, v_t, &mut scratch);
+        let w_in = match push {
+            Some(push) => {
+                push.apply(&w, &mut y);
+                &y
+            }
+            None => &w,
+        };
+        backup_all(rows, live, terminal, w_in, q_t, pi_t, v_t, &mut scratch);
         for ((wt, &rt), &vt) in w.iter_mut().zip(r).zip(v_t.iter()) {
             *wt = rt + gamma * vt;
         }
@@ -511,13 +590,28 @@ pub fn soft_value_iteration_from(
     let n = world.n_states();
     let gamma = params.gamma;
     let (live, terminal): (Vec<usize>, Vec<usize>) = (0..n).partition(|&s| !map.is_terminal(s));
-    let rows = Rows::new(world, &live);
     match params.horizon {
         Some(h) => {
             let mut values = vec![0.0; h * n];
             let mut q = vec![0.0; h * n * 4];
             let mut policy = vec![0.0; h * n * 4];
-            backward(&rows, &live, &terminal, r, gamma, &mut values, &mut q, &mut policy);
+            match Push::new(world, &live)? {
+                Some((moves, push)) => backward(
+                    &moves,
+                    Some(&push),
+                    &live,
+                    &terminal,
+                    r,
+                    gamma,
+                    &mut values,
+                    &mut q,
+                    &mut policy,
+                ),
+                None => {
+                    let rows = Rows::new(world, &live);
+                    backward(&rows, None, &live, &terminal, r, gamma, &mut values, &mut q, &mut policy)
+                }
+            }
             Ok(SoftValueIteration {
                 horizon: Some(h),
                 n_states: n,
@@ -548,6 +642,7 @@ pub fn soft_value_iteration_from(
             }
             // Q and π from the final V (the backup's own V, within the tolerance of it, is
             // dropped).
+            let rows = Rows::new(world, &live);
             let mut scratch = Scratch::new(live.len());
             let mut v_last = vec![0.0; n];
             let w: Vec<f64> = r.iter().zip(&v).map(|(&rt, &vt)| rt + gamma * vt).collect();
@@ -644,14 +739,22 @@ pub fn state_occupancy(
     let slices = check_stochastic(policy, n, horizon)?;
     let map = world.map();
     let live: Vec<usize> = (0..n).filter(|&s| !map.is_terminal(s)).collect();
-    let rows = Rows::new(world, &live);
-    occupancy_sum(&rows, &live, policy, slices, gamma, horizon, map.start())
+    match Push::new(world, &live)? {
+        Some((moves, push)) => {
+            occupancy_sum(&moves, Some(&push), &live, policy, slices, gamma, horizon, map.start())
+        }
+        None => {
+            occupancy_sum(&Rows::new(world, &live), None, &live, policy, slices, gamma, horizon, map.start())
+        }
+    }
 }
 
 /// The power series of [`state_occupancy`] on checked input (`slices` policy slices of `S × 4`).
 /// Not compiled per instruction set: the wider versions of its scattered adds were slower.
+#[allow(clippy::too_many_arguments)]
 fn occupancy_sum(
     rows: &Rows,
+    push: Option<&Push>,
     live: &[usize],
     policy: &[f64],
     slices: usize,
@@ -663,6 +766,14 @@ fn occupancy_sum(
     let mut d = vec![0.0; n];
     let mut x = vec![0.0; n];
     let mut next = vec![0.0; n];
+    let mut moved = vec![0.0; if push.is_some() { n } else { 0 }];
+    let mut step = |pi: &[f64], x: &[f64], next: &mut [f64]| match push {
+        Some(push) => {
+            rows.propagate(live, pi, gamma, x, &mut moved);
+            push.push(&moved, next);
+        }
+        None => rows.propagate(live, pi, gamma, x, next),
+    };
     x[start] = 1.0;
     match horizon {
         Some(h) => {
@@ -673,7 +784,7 @@ fn occupancy_sum(
                 }
                 let slice = if slices == 1 { 0 } else { t };
                 let pi = &policy[slice * 4 * n..(slice + 1) * 4 * n];
-                rows.propagate(live, pi, gamma, &x, &mut next);
+                step(pi, &x, &mut next);
                 std::mem::swap(&mut x, &mut next);
             }
             Ok(d)
@@ -689,7 +800,7 @@ fn occupancy_sum(
                 if mass * factor < OCCUPANCY_TOL {
                     return Ok(d);
                 }
-                rows.propagate(live, policy, gamma, &x, &mut next);
+                step(policy, &x, &mut next);
                 std::mem::swap(&mut x, &mut next);
             }
             let left: f64 = x.iter().sum();
