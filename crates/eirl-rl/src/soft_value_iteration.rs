@@ -132,13 +132,12 @@ impl SoftValueIteration {
 /// each once, with the probabilities `c[j][a] = T[s, a, to[j]]` of the four actions side by side. On a
 /// slippery map a state has at most five targets for its twelve entries: the backup reads each
 /// target's value once for the four actions, and the occupancy pushes a state's mass to each
-/// target once. Every state's row is padded to the same number of targets (probability 0), so
-/// that the backup's loop over them runs the same count each time.
+/// target once. Every state's row is padded to the same number of targets (probability 0, target
+/// `S`: one entry past the states, 0 in the vectors the rows read and the sink of the mass they
+/// push), so that the loops over a state's targets run the same count each time.
 struct Rows {
     /// Targets per live state after padding: the most any live state has.
     width: usize,
-    /// Each live state's own number of targets (the first ones of its padded row).
-    len: Vec<usize>,
     to: Vec<u32>,
     c: Vec<[f64; 4]>,
 }
@@ -147,11 +146,15 @@ impl Rows {
     /// The flat model's rows.
     fn new(world: &GridWorld, live: &[usize]) -> Self {
         let model = world.model();
-        Self::from_rows(live, |s, a| model.row(s, a))
+        Self::from_rows(live, world.n_states(), |s, a| model.row(s, a))
     }
 
     /// The rows of `row(s, a)` (targets and probabilities) for the live states.
-    fn from_rows<'m>(live: &[usize], row_of: impl Fn(usize, usize) -> (&'m [u32], &'m [f64])) -> Self {
+    fn from_rows<'m>(
+        live: &[usize],
+        n: usize,
+        row_of: impl Fn(usize, usize) -> (&'m [u32], &'m [f64]),
+    ) -> Self {
         let mut grouped: Vec<Vec<(u32, [f64; 4])>> = Vec::with_capacity(live.len());
         for &s in live {
             let mut row: Vec<(u32, [f64; 4])> = Vec::with_capacity(8);
@@ -177,17 +180,16 @@ impl Rows {
             (Vec::with_capacity(width * live.len()), Vec::with_capacity(width * live.len()));
         for row in &grouped {
             for k in 0..width {
-                let (t, ck) = row.get(k).copied().unwrap_or((0, [0.0; 4]));
+                let (t, ck) = row.get(k).copied().unwrap_or((n as u32, [0.0; 4]));
                 to.push(t);
                 c.push(ck);
             }
         }
-        let len = grouped.iter().map(Vec::len).collect();
-        Self { width, len, to, c }
+        Self { width, to, c }
     }
 
     /// `Σ_j c[j] w[to[j]]` over live state `i`'s targets: its four `Q(s, a)` for
-    /// `w = r + γ V_next`.
+    /// `w = r + γ V_next` (`S + 1` entries, the last 0).
     #[inline(always)]
     fn q_row(&self, i: usize, w: &[f64]) -> [f64; 4] {
         let (lo, hi) = (i * self.width, (i + 1) * self.width);
@@ -202,7 +204,8 @@ impl Rows {
     }
 
     /// `next = γ P̃_πᵀ x` for policy slice `pi` (`S × 4`), the rows of terminal states left out
-    /// (their mass is absorbed); states without mass are skipped, and so is the padding.
+    /// (their mass is absorbed); states without mass are skipped. `x` and `next` have `S + 1`
+    /// entries, the last the padding's sink (it stays 0).
     #[inline]
     fn propagate(&self, live: &[usize], pi: &[f64], gamma: f64, x: &[f64], next: &mut [f64]) {
         next.fill(0.0);
@@ -213,8 +216,7 @@ impl Rows {
             let xs = gamma * x[s];
             let ps = &pi[4 * s..4 * s + 4];
             let w = [ps[0] * xs, ps[1] * xs, ps[2] * xs, ps[3] * xs];
-            let lo = i * self.width;
-            let hi = lo + self.len[i];
+            let (lo, hi) = (i * self.width, (i + 1) * self.width);
             for (&t, c) in self.to[lo..hi].iter().zip(&self.c[lo..hi]) {
                 next[t as usize] += (c[0] * w[0] + c[1] * w[1]) + (c[2] * w[2] + c[3] * w[3]);
             }
@@ -252,7 +254,7 @@ impl Push {
                 p.push(prob.get(k).copied().unwrap_or(0.0));
             }
         }
-        Ok(Some((Rows::from_rows(live, |s, a| f.moves(s, a)), Self { width, to, p })))
+        Ok(Some((Rows::from_rows(live, n, |s, a| f.moves(s, a)), Self { width, to, p })))
     }
 
     /// `y = W w`.
@@ -489,7 +491,8 @@ fn backward(
     let mut scratch = Scratch::new(live.len());
     // w = r + γ V_{t+1}, from V_H = 0; y = W w under wind.
     let mut w = r.to_vec();
-    let mut y = vec![0.0; if push.is_some() { n } else { 0 }];
+    w.push(0.0);
+    let mut y = vec![0.0; if push.is_some() { n + 1 } else { 0 }];
     for ((v_t, q_t), pi_t) in
         values.chunks_exact_mut(n).zip(q.chunks_exact_mut(4 * n)).zip(policy.chunks_exact_mut(4 * n)).rev()
     {
@@ -645,7 +648,7 @@ pub fn soft_value_iteration_from(
             let rows = Rows::new(world, &live);
             let mut scratch = Scratch::new(live.len());
             let mut v_last = vec![0.0; n];
-            let w: Vec<f64> = r.iter().zip(&v).map(|(&rt, &vt)| rt + gamma * vt).collect();
+            let w: Vec<f64> = r.iter().zip(&v).map(|(&rt, &vt)| rt + gamma * vt).chain([0.0]).collect();
             backup_all(&rows, &live, &terminal, &w, &mut q, &mut policy, &mut v_last, &mut scratch);
             Ok(SoftValueIteration { horizon: None, n_states: n, values: v, q, policy, iterations, residual })
         }
@@ -764,9 +767,10 @@ fn occupancy_sum(
 ) -> Result<Vec<f64>> {
     let n = policy.len() / (4 * slices);
     let mut d = vec![0.0; n];
-    let mut x = vec![0.0; n];
-    let mut next = vec![0.0; n];
-    let mut moved = vec![0.0; if push.is_some() { n } else { 0 }];
+    // One more entry, the sink of the rows' padding (it stays 0).
+    let mut x = vec![0.0; n + 1];
+    let mut next = vec![0.0; n + 1];
+    let mut moved = vec![0.0; if push.is_some() { n + 1 } else { 0 }];
     let mut step = |pi: &[f64], x: &[f64], next: &mut [f64]| match push {
         Some(push) => {
             rows.propagate(live, pi, gamma, x, &mut moved);
