@@ -401,10 +401,11 @@ impl Scratch {
 }
 
 /// One soft backup of every state from `w = r + γ V_next`, in passes over the live states' rows
-/// packed together: `Q`, `e = exp(Q − max_a Q)` and `Σ_a e` state by state (the four actions
-/// side by side), then `ln Σ_a e` over all states (a loop that vectorises), then
-/// `π = e / Σ_a e` and `V = max + ln Σ_a e`. Terminal rows get `Q = 0` (left as they are: the
-/// caller's arrays start at 0), `π = 1/4` and `V = 0` (left as is too).
+/// packed together: `Q` and `e = exp(Q − max_a Q)` two states at a time (their eight actions
+/// side by side), then `π = e / Σ_a e` state by state, then `ln Σ_a e` over all states (a loop
+/// that vectorises) and `V = max + ln Σ_a e`. Terminal rows get `Q = 0` (left as they are: the
+/// caller's arrays start at 0), `π = 1/4` and `V = 0` (left as is too). (Fusing the passes, or
+/// moving the divisions into the `ln` pass, measured slower.)
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn backup_all(
