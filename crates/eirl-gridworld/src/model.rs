@@ -85,6 +85,19 @@ fn can_push(map: &GridMap, dynamics: &Dynamics, s1: usize) -> bool {
     dynamics.wind > 0.0 && !map.is_terminal(s1)
 }
 
+/// Appends the wind's push from `u` (where [`can_push`] holds) to `row`, each probability times
+/// `scale`: `u` itself with `1 − p_w` (when below 1), each of its four neighbours with `p_w / 4` (a
+/// push into the border stays put, so `u` may appear again); unsorted, unmerged.
+#[inline]
+fn push_row(map: &GridMap, dynamics: &Dynamics, u: usize, scale: f64, row: &mut Vec<(u32, f64)>) {
+    if dynamics.wind < 1.0 {
+        row.push((u as u32, scale * (1.0 - dynamics.wind)));
+    }
+    for e in Action::ALL {
+        row.push((map.neighbor(u, e) as u32, scale * dynamics.wind / 4.0));
+    }
+}
+
 /// Sorts `row` by next state and merges equal states (their probabilities added in the sorted
 /// order); returns the merged length. The model's rows and the sampler's move rows both go
 /// through it, so a wind-free row and the sampler's move row are the same numbers.
@@ -277,12 +290,7 @@ impl TransitionModel {
                         if !can_push(map, dynamics, s1) {
                             row.push((s1 as u32, pb));
                         } else {
-                            if dynamics.wind < 1.0 {
-                                row.push((s1 as u32, pb * (1.0 - dynamics.wind)));
-                            }
-                            for e in Action::ALL {
-                                row.push((map.neighbor(s1, e) as u32, pb * dynamics.wind / 4.0));
-                            }
+                            push_row(map, dynamics, s1, pb, &mut row);
                         }
                     }
                     let w = sort_merge(&mut row);
@@ -463,12 +471,7 @@ impl FactoredModel {
             }
             row.clear();
             if can_push(map, dynamics, s) {
-                if dynamics.wind < 1.0 {
-                    row.push((s as u32, 1.0 - dynamics.wind));
-                }
-                for e in Action::ALL {
-                    row.push((map.neighbor(s, e) as u32, dynamics.wind / 4.0));
-                }
+                push_row(map, dynamics, s, 1.0, &mut row);
                 let w = sort_merge(&mut row);
                 row.truncate(w);
             } else {
