@@ -575,7 +575,8 @@ impl Stages {
 
     /// A forward Gauss–Seidel pass over the positions marked in `active` (a bitmap, cleared as
     /// they are visited), in order. An update that has moved some `Y(j)` by `theta` or more in
-    /// all since `Y(j)`'s readers were last marked (`pending[j]` accumulates it) marks them
+    /// all since `Y(j)`'s readers were last marked (`pending[j]` accumulates it; `None`: no marking,
+    /// for full sweeps) marks them
     /// again: a reader after the current position is visited in this pass, one before it in the
     /// next. Returns the largest change, whether a greedy action changed and the number of
     /// states updated.
@@ -586,7 +587,7 @@ impl Stages {
         greedy: &mut [u8],
         active: &mut [u64],
         pending: &mut [f64],
-        theta: f64,
+        theta: Option<f64>,
     ) -> (f64, bool, usize) {
         let (mut residual, mut changed, mut count) = (0.0f64, false, 0usize);
         // `floor`: the bits of the current word at or below the last position visited, which
@@ -625,6 +626,7 @@ impl Stages {
                 let j = j as usize;
                 let d = w * delta;
                 y[j] += d;
+                let Some(theta) = theta else { continue };
                 pending[j] += d.abs();
                 if pending[j] >= theta {
                     pending[j] = 0.0;
@@ -850,14 +852,8 @@ fn value_ordered(
         iterations += 1;
         let (was_full, was_exact) = (full, exact);
         let (changed, visited);
-        (residual, changed, visited) = st.pass(
-            &mut x,
-            &mut y,
-            &mut greedy,
-            &mut active,
-            &mut pending,
-            if marking { theta } else { f64::INFINITY },
-        );
+        (residual, changed, visited) =
+            st.pass(&mut x, &mut y, &mut greedy, &mut active, &mut pending, marking.then_some(theta));
         backups += visited;
         (full, exact) = (false, false);
         unsolved |= changed;
