@@ -393,8 +393,10 @@ struct Stages {
     m_off: Vec<u32>,
     m_col: Vec<u32>,
     m_p: Vec<f64>,
-    /// Row `i` (live): the live positions `j` whose push can end in `i`, with `γ W[j, i]`.
-    wt_off: Vec<u32>,
+    /// Row `i` (live), `wt_stride` entries from `i · wt_stride`: the live positions `j` whose
+    /// push can end in `i`, with `γ W[j, i]`; a row with fewer is padded with `(i, 0)`, so that
+    /// every row has the same length (at most 5 on a windy grid) and its loop a fixed count.
+    wt_stride: usize,
     wt_from: Vec<u32>,
     wt_w: Vec<f64>,
     /// Row `j` (live): the live positions whose move stage reads `Y(j)`, each once.
@@ -414,7 +416,9 @@ struct Stages {
 const STAGES: &str = "value iteration's copy of the model's stages";
 
 impl Stages {
-    /// The stages with the live states in `order` (every live state once).
+    /// The stages with the live states in `order` (every live state once). The model is read in
+    /// cell order (its rows stream, and a cell's neighbours are near it) and each row written to
+    /// its position.
     fn new(world: &GridWorld, f: &FactoredModel, r: &[f64], gamma: f64, order: &[u32]) -> Result<Self> {
         let map = world.map();
         let n = world.n_states();
@@ -426,67 +430,89 @@ impl Stages {
         for (i, &u) in cells.iter().enumerate() {
             pos[u as usize] = i as u32;
         }
-        let move_nnz = f.nnz().0;
-        let mut m_off = limits::try_vec::<u32>(STAGES, 4 * live + 1)?;
-        let mut m_col = limits::try_vec::<u32>(STAGES, move_nnz)?;
-        let mut m_p = limits::try_vec::<f64>(STAGES, move_nnz)?;
-        let mut solved = limits::try_vec::<f64>(STAGES, 4 * live)?;
-        m_off.push(0);
-        for &s in order {
+        let is_live = |s: usize| (pos[s] as usize) < live;
+        // Row lengths by position, then offsets.
+        let mut m_off = limits::try_filled(STAGES, 4 * live + 1, 0u32)?;
+        for s in (0..n).filter(|&s| is_live(s)) {
+            let i = pos[s] as usize;
             for a in 0..4 {
-                let (next, prob) = f.moves(s as usize, a);
-                m_col.extend(next.iter().map(|&u| pos[u as usize]));
-                m_p.extend_from_slice(prob);
-                m_off.push(m_col.len() as u32);
-                let mut stay = 0.0;
-                for (&u, &pu) in next.iter().zip(prob) {
-                    let (to, pw) = f.wind(u as usize);
-                    stay += to.iter().zip(pw).map(|(&t, &p)| if t == s { pu * p } else { 0.0 }).sum::<f64>();
-                }
-                let g = gamma * stay;
-                solved.push(if g > 0.0 && g < 1.0 { 1.0 / (1.0 - g) } else { 1.0 });
+                m_off[4 * i + a + 1] = f.moves(s, a).0.len() as u32;
             }
         }
-        let mut base = limits::try_vec::<f64>(STAGES, n)?;
-        let mut wt_off = limits::try_filled(STAGES, live + 1, 0u32)?;
-        for &u in &cells {
-            let (next, prob) = f.wind(u as usize);
-            base.push(next.iter().zip(prob).map(|(&t, &p)| p * r[t as usize]).sum());
-            if !map.is_terminal(u as usize) {
+        for row in 0..4 * live {
+            m_off[row + 1] += m_off[row];
+        }
+        let move_nnz = m_off[4 * live] as usize;
+        let mut m_col = limits::try_filled(STAGES, move_nnz, 0u32)?;
+        let mut m_p = limits::try_filled(STAGES, move_nnz, 0.0f64)?;
+        let mut solved = limits::try_filled(STAGES, 4 * live, 1.0f64)?;
+        for s in (0..n).filter(|&s| is_live(s)) {
+            let i = pos[s] as usize;
+            for a in 0..4 {
+                let (next, prob) = f.moves(s, a);
+                let lo = m_off[4 * i + a] as usize;
+                let mut stay = 0.0;
+                for (k, (&u, &pu)) in next.iter().zip(prob).enumerate() {
+                    (m_col[lo + k], m_p[lo + k]) = (pos[u as usize], pu);
+                    let (to, pw) = f.wind(u as usize);
+                    stay += to
+                        .iter()
+                        .zip(pw)
+                        .map(|(&t, &p)| if t as usize == s { pu * p } else { 0.0 })
+                        .sum::<f64>();
+                }
+                let g = gamma * stay;
+                if g > 0.0 && g < 1.0 {
+                    solved[4 * i + a] = 1.0 / (1.0 - g);
+                }
+            }
+        }
+        let mut base = limits::try_filled(STAGES, n, 0.0f64)?;
+        let mut counts = limits::try_filled(STAGES, live, 0u32)?;
+        for u in 0..n {
+            let (next, prob) = f.wind(u);
+            base[pos[u] as usize] = next.iter().zip(prob).map(|(&t, &p)| p * r[t as usize]).sum();
+            if is_live(u) {
                 for &t in next {
-                    if !map.is_terminal(t as usize) {
-                        wt_off[pos[t as usize] as usize + 1] += 1;
+                    if is_live(t as usize) {
+                        counts[pos[t as usize] as usize] += 1;
                     }
                 }
             }
         }
-        for i in 0..live {
-            wt_off[i + 1] += wt_off[i];
-        }
-        let entries = wt_off[live] as usize;
-        let mut wt_from = limits::try_filled(STAGES, entries, 0u32)?;
-        let mut wt_w = limits::try_filled(STAGES, entries, 0.0f64)?;
-        let mut fill: Vec<u32> = wt_off[..live].to_vec();
-        for (j, &u) in order.iter().enumerate() {
-            let (next, prob) = f.wind(u as usize);
+        let wt_stride = counts.iter().copied().max().unwrap_or(0).max(1) as usize;
+        let mut wt_from = limits::try_vec::<u32>(STAGES, live * wt_stride)?;
+        wt_from.extend((0..live as u32).flat_map(|i| std::iter::repeat_n(i, wt_stride)));
+        let mut wt_w = limits::try_filled(STAGES, live * wt_stride, 0.0f64)?;
+        counts.fill(0);
+        let mut fill = counts;
+        // The entries of a row come in cell order; their order changes no sum (each is added to
+        // its own `Y`).
+        for u in (0..n).filter(|&u| is_live(u)) {
+            let j = pos[u];
+            let (next, prob) = f.wind(u);
             for (&t, &p) in next.iter().zip(prob) {
-                if !map.is_terminal(t as usize) {
+                if is_live(t as usize) {
                     let i = pos[t as usize] as usize;
-                    let k = fill[i] as usize;
-                    (wt_from[k], wt_w[k]) = (j as u32, gamma * p);
+                    let k = i * wt_stride + fill[i] as usize;
+                    (wt_from[k], wt_w[k]) = (j, gamma * p);
                     fill[i] += 1;
                 }
             }
         }
-        let (rd_off, readers) = readers_of(live, &m_off, &m_col)?;
         let unit = m_col.len() == 4 * live && m_p.iter().all(|&p| p == 1.0);
+        if unit {
+            // One cell per row: the offsets are the row numbers and the probabilities 1.
+            (m_off, m_p) = (Vec::new(), Vec::new());
+        }
+        let (rd_off, readers) = readers_of(live, (!unit).then_some(&m_off[..]), &m_col)?;
         Ok(Self {
             cells,
             live,
             m_off,
             m_col,
             m_p,
-            wt_off,
+            wt_stride,
             wt_from,
             wt_w,
             rd_off,
@@ -519,11 +545,28 @@ impl Stages {
         let mut solved = limits::try_vec::<f64>(STAGES, 4 * live)?;
         for &o in idx {
             let o = 4 * o as usize;
-            solved.extend_from_slice(&self.solved[o..o + 4]);
+            let row: &[f64; 4] = self.solved[o..o + 4].try_into().expect("four actions per state");
+            solved.extend(row);
         }
-        let (m_off, m_col, m_p) = permute_rows(idx, &inv, 4, &self.m_off, &self.m_col, Some(&self.m_p))?;
-        let (wt_off, wt_from, wt_w) =
-            permute_rows(idx, &inv, 1, &self.wt_off, &self.wt_from, Some(&self.wt_w))?;
+        let (m_off, m_col, m_p) = if self.unit {
+            let mut m_col = limits::try_vec::<u32>(STAGES, 4 * live)?;
+            for &o in idx {
+                let o = 4 * o as usize;
+                let row: &[u32; 4] = self.m_col[o..o + 4].try_into().expect("four actions per state");
+                m_col.extend(row.iter().map(|&j| inv[j as usize]));
+            }
+            (Vec::new(), m_col, Vec::new())
+        } else {
+            permute_rows(idx, &inv, 4, &self.m_off, &self.m_col, Some(&self.m_p))?
+        };
+        let wt_stride = self.wt_stride;
+        let mut wt_from = limits::try_vec::<u32>(STAGES, self.wt_from.len())?;
+        let mut wt_w = limits::try_vec::<f64>(STAGES, self.wt_w.len())?;
+        for &o in idx {
+            let o = wt_stride * o as usize;
+            wt_from.extend(self.wt_from[o..o + wt_stride].iter().map(|&j| inv[j as usize]));
+            wt_w.extend_from_slice(&self.wt_w[o..o + wt_stride]);
+        }
         let (rd_off, readers, _) = permute_rows(idx, &inv, 1, &self.rd_off, &self.readers, None)?;
         Ok(Self {
             cells,
@@ -531,7 +574,7 @@ impl Stages {
             m_off,
             m_col,
             m_p,
-            wt_off,
+            wt_stride,
             wt_from,
             wt_w,
             rd_off,
@@ -555,22 +598,66 @@ impl Stages {
     }
 
     /// `Σ_k M[i, a, k] z[k]`: row `4 i + a` of the move stage against `z` (by position).
-    #[inline]
+    #[inline(always)]
     fn moved(&self, row: usize, z: &[f64]) -> f64 {
         if self.unit {
             return z[self.m_col[row] as usize];
         }
+        let (cols, prob) = self.move_row(row);
+        cols.iter().zip(prob).map(|(&j, &p)| p * z[j as usize]).sum()
+    }
+
+    /// Row `4 i + a` of the move stage: its columns (positions) and probabilities.
+    #[inline(always)]
+    fn move_row(&self, row: usize) -> (&[u32], &[f64]) {
+        if self.unit {
+            return (&self.m_col[row..=row], &[1.0]);
+        }
         let (lo, hi) = (self.m_off[row] as usize, self.m_off[row + 1] as usize);
-        self.m_col[lo..hi].iter().zip(&self.m_p[lo..hi]).map(|(&j, &p)| p * z[j as usize]).sum()
+        (&self.m_col[lo..hi], &self.m_p[lo..hi])
     }
 
     /// Adds `z_i · γ W[j, i]` to `t[j]` for every `j` whose push can end in position `i`.
-    #[inline]
+    #[inline(always)]
     fn push_into(&self, i: usize, zi: f64, t: &mut [f64]) {
-        let (lo, hi) = (self.wt_off[i] as usize, self.wt_off[i + 1] as usize);
+        let (lo, hi) = (i * self.wt_stride, (i + 1) * self.wt_stride);
         for (&j, &w) in self.wt_from[lo..hi].iter().zip(&self.wt_w[lo..hi]) {
             t[j as usize] += w * zi;
         }
+    }
+
+    /// The best action of position `i` and its `Q'` (its self-loop solved), from `Y` and the
+    /// state's value `xi`; the first of equal values.
+    #[inline(always)]
+    fn backup(&self, i: usize, xi: f64, y: &[f64]) -> (f64, u8) {
+        let (mut best, mut arg) = (f64::NEG_INFINITY, 0u8);
+        for a in 0..4 {
+            let row = 4 * i + a;
+            let k = self.solved[row];
+            let q = k * self.moved(row, y) - (k - 1.0) * xi;
+            if q > best {
+                (best, arg) = (q, a as u8);
+            }
+        }
+        (best, arg)
+    }
+
+    /// A forward Gauss–Seidel sweep over every live position, without a worklist: what
+    /// [`Stages::pass`] does with every position marked and no `theta`, without the bitmap.
+    fn sweep(&self, x: &mut [f64], y: &mut [f64], greedy: &mut [u8]) -> (f64, bool) {
+        let (mut residual, mut changed) = (0.0f64, false);
+        for i in 0..self.live {
+            let (best, arg) = self.backup(i, x[i], y);
+            let delta = best - x[i];
+            residual = residual.max(delta.abs());
+            x[i] = best;
+            changed |= greedy[i] != arg;
+            greedy[i] = arg;
+            if delta != 0.0 {
+                self.push_into(i, delta, y);
+            }
+        }
+        (residual, changed)
     }
 
     /// A forward Gauss–Seidel pass over the positions marked in `active` (a bitmap, cleared as
@@ -604,15 +691,7 @@ impl Stages {
             active[word] &= !(1u64 << bit);
             floor = if bit == 63 { u64::MAX } else { (1u64 << (bit + 1)) - 1 };
             count += 1;
-            let (mut best, mut arg) = (f64::NEG_INFINITY, 0u8);
-            for a in 0..4 {
-                let row = 4 * i + a;
-                let k = self.solved[row];
-                let q = k * self.moved(row, y) - (k - 1.0) * x[i];
-                if q > best {
-                    (best, arg) = (q, a as u8);
-                }
-            }
+            let (best, arg) = self.backup(i, x[i], y);
             let delta = best - x[i];
             residual = residual.max(delta.abs());
             x[i] = best;
@@ -621,7 +700,7 @@ impl Stages {
             if delta == 0.0 {
                 continue;
             }
-            let (lo, hi) = (self.wt_off[i] as usize, self.wt_off[i + 1] as usize);
+            let (lo, hi) = (i * self.wt_stride, (i + 1) * self.wt_stride);
             for (&j, &w) in self.wt_from[lo..hi].iter().zip(&self.wt_w[lo..hi]) {
                 let j = j as usize;
                 let d = w * delta;
@@ -643,7 +722,7 @@ impl Stages {
 
 /// The transpose pattern of the move stage over the live positions: for each `j < live`, the
 /// positions whose rows (any action) read column `j`, each once, ascending.
-fn readers_of(live: usize, m_off: &[u32], m_col: &[u32]) -> Result<(Vec<u32>, Vec<u32>)> {
+fn readers_of(live: usize, m_off: Option<&[u32]>, m_col: &[u32]) -> Result<(Vec<u32>, Vec<u32>)> {
     let mut off = limits::try_filled(STAGES, live + 1, 0u32)?;
     // Counted with repeats (at most 3 · 4 per reader), then compacted.
     for &j in m_col {
@@ -657,7 +736,8 @@ fn readers_of(live: usize, m_off: &[u32], m_col: &[u32]) -> Result<(Vec<u32>, Ve
     let mut readers = limits::try_filled(STAGES, off[live] as usize, 0u32)?;
     let mut fill: Vec<u32> = off[..live].to_vec();
     for i in 0..live {
-        for &j in &m_col[m_off[4 * i] as usize..m_off[4 * i + 4] as usize] {
+        let (lo, hi) = m_off.map_or((4 * i, 4 * i + 4), |m| (m[4 * i] as usize, m[4 * i + 4] as usize));
+        for &j in &m_col[lo..hi] {
             let j = j as usize;
             // Rows are visited in order, so a repeat of `i` is the last entry of `j`'s row.
             if j < live && (fill[j] == off[j] || readers[fill[j] as usize - 1] != i as u32) {
@@ -670,8 +750,10 @@ fn readers_of(live: usize, m_off: &[u32], m_col: &[u32]) -> Result<(Vec<u32>, Ve
     for j in 0..live {
         let (lo, hi) = (off[j] as usize, fill[j] as usize);
         off[j] = w as u32;
-        readers.copy_within(lo..hi, w);
-        w += hi - lo;
+        for k in lo..hi {
+            readers[w] = readers[k];
+            w += 1;
+        }
     }
     off[live] = w as u32;
     readers.truncate(w);
@@ -699,9 +781,13 @@ fn permute_rows(
         new_off.extend(
             off[per * o as usize + 1..=per * (o as usize + 1)].iter().map(|&e| (e as i64 + shift) as u32),
         );
-        new_cols.extend(cols[lo..hi].iter().map(|&j| inv[j as usize]));
+        for &j in &cols[lo..hi] {
+            new_cols.push(inv[j as usize]);
+        }
         if let Some(vals) = vals {
-            new_vals.extend_from_slice(&vals[lo..hi]);
+            for &p in &vals[lo..hi] {
+                new_vals.push(p);
+            }
         }
     }
     Ok((new_off, new_cols, new_vals))
@@ -761,10 +847,15 @@ impl Operator for PolicyOperator<'_> {
 
 /// Sorts `items` by decreasing `value` (ties in their present order, exactly: by index).
 fn by_value(items: &mut [u32], value: impl Fn(u32) -> f64) {
-    let mut keyed: Vec<(f64, u32, u32)> =
-        items.iter().enumerate().map(|(k, &i)| (value(i), k as u32, i)).collect();
-    keyed.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-    for (slot, &(_, _, i)) in items.iter_mut().zip(&keyed) {
+    // The bits of `total_cmp`'s order, reversed: ascending keys are decreasing values, and the
+    // stable sort keeps ties in their present order.
+    let key = |v: f64| {
+        let b = v.to_bits();
+        !(if b >> 63 == 1 { !b } else { b | 1 << 63 })
+    };
+    let mut keyed: Vec<(u64, u32)> = items.iter().map(|&i| (key(value(i)), i)).collect();
+    keyed.sort_by_key(|&(k, _)| k);
+    for (slot, &(_, i)) in items.iter_mut().zip(&keyed) {
         *slot = i;
     }
 }
@@ -852,8 +943,13 @@ fn value_ordered(
         iterations += 1;
         let (was_full, was_exact) = (full, exact);
         let (changed, visited);
-        (residual, changed, visited) =
-            st.pass(&mut x, &mut y, &mut greedy, &mut active, &mut pending, marking.then_some(theta));
+        (residual, changed, visited) = if marking {
+            st.pass(&mut x, &mut y, &mut greedy, &mut active, &mut pending, Some(theta))
+        } else {
+            // Every position is marked: a plain sweep (the bitmap is marked again below).
+            let (residual, changed) = st.sweep(&mut x, &mut y, &mut greedy);
+            (residual, changed, live)
+        };
         backups += visited;
         (full, exact) = (false, false);
         unsolved |= changed;
@@ -921,10 +1017,10 @@ fn value_ordered(
     for (&s, &xi) in st.cells.iter().zip(&x) {
         v[s as usize] = xi;
     }
-    let order = &st.cells[..st.live];
     let mut q = vec![0.0; v.len() * 4];
-    for &s in order {
-        let s = s as usize;
+    // In cell order (each `Q(s, a)` is its own sum, so the order changes no bit; the flat rows
+    // and the values then stream).
+    for s in (0..v.len()).filter(|&s| !map.is_terminal(s)) {
         for a in 0..4 {
             let (next, prob) = model.row(s, a);
             q[s * 4 + a] = next
@@ -1013,8 +1109,8 @@ mod tests {
             let p = st.permuted(&idx).expect("permuted");
             let q = Stages::new(&world, f, &r, gamma, &reordered).expect("stages");
             assert_eq!(
-                (&p.cells, &p.m_off, &p.wt_off, &p.rd_off),
-                (&q.cells, &q.m_off, &q.wt_off, &q.rd_off)
+                (&p.cells, &p.m_off, p.wt_stride, &p.rd_off, p.unit),
+                (&q.cells, &q.m_off, q.wt_stride, &q.rd_off, q.unit)
             );
             assert_eq!((&p.base, &p.solved), (&q.base, &q.solved));
             let sorted = |off: &[u32], cols: &[u32], vals: Option<&[f64]>, row: usize| {
@@ -1025,15 +1121,20 @@ mod tests {
                 e
             };
             for row in 0..4 * live {
-                assert_eq!(
-                    sorted(&p.m_off, &p.m_col, Some(&p.m_p), row),
-                    sorted(&q.m_off, &q.m_col, Some(&q.m_p), row)
-                );
+                let entries = |st: &Stages| {
+                    let (cols, prob) = st.move_row(row);
+                    let mut e: Vec<(u32, u64)> =
+                        cols.iter().zip(prob).map(|(&j, &p)| (j, p.to_bits())).collect();
+                    e.sort_unstable();
+                    e
+                };
+                assert_eq!(entries(&p), entries(&q));
             }
+            let wt_off: Vec<u32> = (0..=live).map(|i| (i * p.wt_stride) as u32).collect();
             for i in 0..live {
                 assert_eq!(
-                    sorted(&p.wt_off, &p.wt_from, Some(&p.wt_w), i),
-                    sorted(&q.wt_off, &q.wt_from, Some(&q.wt_w), i)
+                    sorted(&wt_off, &p.wt_from, Some(&p.wt_w), i),
+                    sorted(&wt_off, &q.wt_from, Some(&q.wt_w), i)
                 );
                 assert_eq!(sorted(&p.rd_off, &p.readers, None, i), sorted(&q.rd_off, &q.readers, None, i));
             }
