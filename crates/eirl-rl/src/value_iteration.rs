@@ -399,7 +399,9 @@ struct Stages {
     wt_stride: usize,
     wt_from: Vec<u32>,
     wt_w: Vec<f64>,
-    /// Row `j` (live): the live positions whose move stage reads `Y(j)`, each once.
+    /// Row `j` (live): the live positions whose move stage reads `Y(j)`, each once. Only the
+    /// worklist reads them, so they are built when it starts ([`Stages::with_readers`]; empty
+    /// before, and a re-sort before then has none to copy).
     rd_off: Vec<u32>,
     readers: Vec<u32>,
     /// `Σ_t W[u, t] r(t)` by position: `Y` at `V = 0`.
@@ -505,7 +507,7 @@ impl Stages {
             // One cell per row: the offsets are the row numbers and the probabilities 1.
             (m_off, m_p) = (Vec::new(), Vec::new());
         }
-        let (rd_off, readers) = readers_of(live, (!unit).then_some(&m_off[..]), &m_col)?;
+        let (rd_off, readers) = (Vec::new(), Vec::new());
         Ok(Self {
             cells,
             live,
@@ -567,7 +569,12 @@ impl Stages {
             wt_from.extend(self.wt_from[o..o + wt_stride].iter().map(|&j| inv[j as usize]));
             wt_w.extend_from_slice(&self.wt_w[o..o + wt_stride]);
         }
-        let (rd_off, readers, _) = permute_rows(idx, &inv, 1, &self.rd_off, &self.readers, None)?;
+        let (rd_off, readers) = if self.rd_off.is_empty() {
+            (Vec::new(), Vec::new())
+        } else {
+            let (rd_off, readers, _) = permute_rows(idx, &inv, 1, &self.rd_off, &self.readers, None)?;
+            (rd_off, readers)
+        };
         Ok(Self {
             cells,
             live,
@@ -583,6 +590,15 @@ impl Stages {
             solved,
             unit: self.unit,
         })
+    }
+
+    /// Builds the move stage's readers (for the worklist) if they are not built yet.
+    fn with_readers(&mut self) -> Result<()> {
+        if self.rd_off.is_empty() {
+            let m_off = (!self.unit).then_some(&self.m_off[..]);
+            (self.rd_off, self.readers) = readers_of(self.live, m_off, &self.m_col)?;
+        }
+        Ok(())
     }
 
     /// `Y = base + γ W V` exactly, from the live values `x` by position (the sweeps then keep
@@ -962,6 +978,7 @@ fn value_ordered(
             full = true;
         } else if !marking {
             marking = true;
+            st.with_readers()?;
             mark_all(&mut active, &mut pending);
             full = true;
         }
@@ -1067,7 +1084,7 @@ mod tests {
             let mut order: Vec<u32> = (0..n as u32).filter(|&s| !map.is_terminal(s as usize)).collect();
             order.sort_by_key(|&s| (s * 7919) % 101);
             let f = world.factored().expect("the stages");
-            let st = Stages::new(&world, f, &r, gamma, &order).expect("stages");
+            let mut st = Stages::new(&world, f, &r, gamma, &order).expect("stages");
             let greedy: Vec<u8> = (0..order.len()).map(|i| ((i * 3) % 4) as u8).collect();
             let op = PolicyOperator::new(&st, &greedy);
             let live = order.len();
@@ -1106,8 +1123,11 @@ mod tests {
             // come in another order).
             let idx: Vec<u32> = (0..live as u32).rev().collect();
             let reordered: Vec<u32> = idx.iter().map(|&i| order[i as usize]).collect();
+            st.with_readers().expect("readers");
             let p = st.permuted(&idx).expect("permuted");
-            let q = Stages::new(&world, f, &r, gamma, &reordered).expect("stages");
+            let mut q = Stages::new(&world, f, &r, gamma, &reordered).expect("stages");
+            q.with_readers().expect("readers");
+            assert!(!p.rd_off.is_empty());
             assert_eq!(
                 (&p.cells, &p.m_off, p.wt_stride, &p.rd_off, p.unit),
                 (&q.cells, &q.m_off, q.wt_stride, &q.rd_off, q.unit)
