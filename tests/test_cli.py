@@ -161,6 +161,8 @@ BAD: list[tuple[str, list[str], str]] = [
     ("weights not json", ["plan", "--method", "eirl", "--weights", "{notjson}"], "not JSON"),
     ("weights of the wrong length", ["plan", "--method", "eirl", "--weights", "{shortw}"], "weights"),
     ("eirl without weights", ["plan", "--method", "eirl"], "--weights"),
+    ("lam for another method", ["plan", "--method", "astar", "--lam", "nan"], "--lam and --demos"),
+    ("demos for another method", ["plan", "--method", "shaped", "--demos", "{demos}"], "--lam and --demos"),
     ("policy of the wrong shape", ["evaluate", "--policy", "{badpolicy}"], "actions"),
     ("policy and method", ["evaluate", "--policy", "{badpolicy}", "--method", "astar"], "exactly one"),
     ("negative rollouts", ["evaluate", "--method", "astar", "--rollouts", "-5"], "rollouts"),

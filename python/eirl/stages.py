@@ -562,6 +562,9 @@ def _policy_for(args: argparse.Namespace, grid: eirl.GridMap) -> tuple[np.ndarra
     settings = q_settings(args.episodes, args.seed)
     if method != "eirl" and args.weights is not None:
         raise ValueError(f"--weights is for --method eirl, not {method}")
+    # `!= 0.0` holds for NaN too: no value of --lam is silently ignored.
+    if method != "eirl" and (getattr(args, "lam", 0.0) != 0.0 or getattr(args, "demos", None) is not None):
+        raise ValueError(f"--lam and --demos are for --method eirl, not {method}")
     if method == "astar":
         return plan_astar(grid), {"method": "astar"}
     if method == "shaped":
