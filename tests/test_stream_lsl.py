@@ -1,7 +1,7 @@
 """``eirl stream --source lsl:NAME`` on loopback: a pylsl outlet (in a thread of this process)
 replays a recording and the decisions equal those of ``--source replay:``; a wrong sampling rate
-or channel count, a NaN sample, a stream that stops and a name that resolves to nothing are
-one-line errors within the timeout. Needs the ``stream`` extra (pylsl), which ``make test``
+or channel count, a NaN sample, a stream that stops, an outlet that closes and a name that
+resolves to nothing are one-line errors within the timeout. Needs the ``stream`` extra (pylsl), which ``make test``
 installs."""
 
 from __future__ import annotations
@@ -21,13 +21,22 @@ pylsl = pytest.importorskip("pylsl", reason="the stream extra (pylsl) is not ins
 
 class Outlet:
     """A pylsl outlet in a thread: waits for a consumer, pushes ``x`` in chunks, then keeps the
-    stream open (silent) until closed, so the inlet sees exactly ``x``."""
+    stream open (silent) until closed, so the inlet sees exactly ``x`` (``linger=False``: the
+    outlet is destroyed once ``x`` is pushed, as when the sender quits)."""
 
-    def __init__(self, x: np.ndarray, rate: float = RATE, channels: int = 1, chunk: int = 32, pace: float = 0.0):
+    def __init__(
+        self,
+        x: np.ndarray,
+        rate: float = RATE,
+        channels: int = 1,
+        chunk: int = 32,
+        pace: float = 0.0,
+        linger: bool = True,
+    ):
         self.name = f"eirl-test-{uuid.uuid4().hex[:12]}"
         info = pylsl.StreamInfo(self.name, "EEG", channels, rate, "float32", self.name)
         self.outlet = pylsl.StreamOutlet(info, chunk_size=chunk)
-        self.x, self.channels, self.chunk, self.pace = x, channels, chunk, pace
+        self.x, self.channels, self.chunk, self.pace, self.linger = x, channels, chunk, pace, linger
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
         self.thread.start()
@@ -43,12 +52,16 @@ class Outlet:
             self.outlet.push_chunk(data[at : at + self.chunk].tolist())
             if self.pace:
                 time.sleep(self.pace)
+        if not self.linger:
+            time.sleep(0.5)  # let the inlet take the samples, then quit
+            self.outlet = None
+            return
         self.stop.wait(TIMEOUT)
 
     def close(self) -> None:
         self.stop.set()
         self.thread.join(timeout=10)
-        del self.outlet
+        self.outlet = None
 
 
 def test_lsl_loopback_gives_the_replay_decisions(tmp_path: Path, recording: Path) -> None:
@@ -139,6 +152,17 @@ def test_lsl_stream_that_stops_is_a_timeout_error(tmp_path: Path, recording: Pat
         outlet.close()
     assert r.returncode == 2 and "stopped: no sample for 2 s" in r.stderr, r.stderr
     assert time.monotonic() - t < TIMEOUT
+    assert not (tmp_path / "s.mcap").exists()
+
+
+def test_lsl_outlet_that_closes_is_a_lost_stream_error(tmp_path: Path, recording: Path) -> None:
+    outlet = Outlet(samples_of(recording)[:300], linger=False)
+    try:
+        r = stream("--source", f"lsl:{outlet.name}", "--timeout", "30", "--out", str(tmp_path / "s.mcap"), cwd=tmp_path)
+    finally:
+        outlet.close()
+    # Reported when the connection breaks (not as 30 s without samples, the other message).
+    assert r.returncode == 2 and "was lost (its outlet closed)" in r.stderr, r.stderr
     assert not (tmp_path / "s.mcap").exists()
 
 
