@@ -31,6 +31,7 @@
 //! # Ok::<(), eirl_graph::Error>(())
 //! ```
 
+use std::cmp::Ordering;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -90,7 +91,8 @@ pub struct Decision {
 
 /// The plurality class of a run of window classes: the most frequent; ties broken by the largest
 /// logit summed over the run (`logit_sum[class]`), then by the earliest-decoded of the tied
-/// classes. `None` for an empty run. The rule of `eirl_irl::Voting`, for consecutive windows.
+/// classes (an empty `logit_sum`: the earliest-decoded). `None` for an empty run. The one home of
+/// the rule: `eirl_irl::Voting` decides its voted commands by it too.
 ///
 /// ```
 /// // 2 and 1 tie on two votes each; class 1 has the larger summed logit.
@@ -106,7 +108,13 @@ pub fn plurality(classes: &[usize], logit_sum: &[f64]) -> Option<usize> {
         }
         let count = classes[i..].iter().filter(|&&x| x == c).count();
         best = match best {
-            Some((b, n)) if n > count || (n == count && logit(c) <= logit(b)) => Some((b, n)),
+            // A later class takes a tie only with a strictly larger summed logit (not a NaN).
+            Some((b, n))
+                if n > count
+                    || (n == count && logit(c).partial_cmp(&logit(b)) != Some(Ordering::Greater)) =>
+            {
+                Some((b, n))
+            }
             _ => Some((c, count)),
         };
     }

@@ -2,7 +2,7 @@
 //!
 //! The trait is object-safe and knows nothing of EEG. With the cargo feature `decoder`,
 //! [`decoder`] implements it with real EEG windows or recordings through the real decoder
-//! (`eirl-graph`): the only edge `eirl-irl → eirl-graph`.
+//! (`eirl-graph`, which eirl-irl also uses for the plurality rule of [`Voting`](crate::Voting)).
 
 #[cfg(feature = "decoder")]
 pub mod decoder;

@@ -89,10 +89,13 @@ impl<C: CommandChannel> CommandChannel for Voting<C> {
                 _ => have_logits = false,
             }
         }
-        let classes: Vec<u8> = self.draws.iter().map(|d| d.0).collect();
-        let mut tally = Vec::new();
-        let winner = plurality(&classes, have_logits.then_some(&self.logit_sum[..]), &mut tally)
-            .map(|i| self.draws[i]);
+        // The rule of every voted command has one home, `eirl_graph::plurality` (the online
+        // decoder casts its commands by it); ties by the summed logits only when every window
+        // had them, else by the earliest-decoded class.
+        let classes: Vec<usize> = self.draws.iter().map(|d| usize::from(d.0)).collect();
+        let logits = if have_logits { &self.logit_sum[..] } else { &[] };
+        let winner = eirl_graph::plurality(&classes, logits)
+            .and_then(|c| self.draws.iter().find(|d| usize::from(d.0) == c).copied());
         let (class, executed) = winner.ok_or_else(|| Error::BadChannel { why: "no vote was cast".into() })?;
         Ok(Command {
             executed,
@@ -105,39 +108,6 @@ impl<C: CommandChannel> CommandChannel for Voting<C> {
     fn name(&self) -> &str {
         self.inner.name()
     }
-}
-
-/// The plurality rule of every voted command, one home for it: the index (into `classes`) of the
-/// first vote for the winning class. The winner is the class with the most votes; among tied
-/// classes the one with the largest `logit_sum` entry when given (the decoder's logits summed over
-/// the command's windows), the earliest-decoded of them otherwise or when their sums are equal.
-/// `tally` is scratch space (class, first vote, count), reused between calls. `None` for no votes.
-pub(crate) fn plurality(
-    classes: &[u8],
-    logit_sum: Option<&[f64]>,
-    tally: &mut Vec<(u8, usize, usize)>,
-) -> Option<usize> {
-    tally.clear();
-    for (i, &c) in classes.iter().enumerate() {
-        match tally.iter_mut().find(|t| t.0 == c) {
-            Some(t) => t.2 += 1,
-            None => tally.push((c, i, 1)),
-        }
-    }
-    let best = tally.iter().map(|t| t.2).max()?;
-    let logit = |c: u8| logit_sum.and_then(|l| l.get(usize::from(c)).copied()).unwrap_or(f64::NEG_INFINITY);
-    let mut winner: Option<(u8, usize)> = None;
-    for &(class, first, count) in tally.iter() {
-        if count != best {
-            continue;
-        }
-        winner = match winner {
-            // Earliest-decoded wins unless real logits say otherwise.
-            Some(w) if !(logit_sum.is_some() && logit(class) > logit(w.0)) => Some(w),
-            _ => Some((class, first)),
-        };
-    }
-    winner.map(|w| w.1)
 }
 
 /// How the windows of one voted command are drawn (issue 12).

@@ -56,7 +56,7 @@ use std::sync::Arc;
 
 use crate::channel::{Command, CommandChannel};
 use crate::error::{Error, Result};
-use crate::voting::{VoteAccuracy, VoteMode, plurality, plurality_accuracy};
+use crate::voting::{VoteAccuracy, VoteMode, plurality_accuracy};
 use eirl_graph::{Decoder, Workspace};
 use eirl_gridworld::limits;
 use rand::Rng;
@@ -321,7 +321,7 @@ pub struct DecoderChannel {
     // Scratch of one command (no allocation per command once warm).
     draws: Vec<u8>,
     logit_sum: Vec<f64>,
-    tally: Vec<(u8, usize, usize)>,
+    classes: Vec<usize>,
     units: Vec<(usize, usize)>,
 }
 
@@ -371,7 +371,7 @@ impl DecoderChannel {
             last: None,
             draws: Vec::with_capacity(votes),
             logit_sum: Vec::with_capacity(classes),
-            tally: Vec::new(),
+            classes: Vec::new(),
             units: Vec::with_capacity(votes),
         })
     }
@@ -449,7 +449,10 @@ impl DecoderChannel {
                 *s += f64::from(x);
             }
         }
-        let first = plurality(&self.draws, Some(&self.logit_sum), &mut self.tally)
+        self.classes.clear();
+        self.classes.extend(self.draws.iter().map(|&d| usize::from(d)));
+        let first = eirl_graph::plurality(&self.classes, &self.logit_sum)
+            .and_then(|c| self.classes.iter().position(|&d| d == c))
             .ok_or_else(|| Error::BadChannel { why: "no vote was cast".into() })?;
         Ok((self.draws[first], first))
     }
