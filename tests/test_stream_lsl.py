@@ -6,6 +6,7 @@ installs."""
 
 from __future__ import annotations
 
+import subprocess
 import threading
 import time
 import uuid
@@ -143,24 +144,27 @@ def test_lsl_two_channels_with_channel_decodes_that_channel(tmp_path: Path, reco
     np.testing.assert_array_equal(eirl._eirl.load_stream_session(tmp_path / "s.mcap")["eeg"], x)
 
 
-def test_lsl_stream_that_stops_is_a_timeout_error(tmp_path: Path, recording: Path) -> None:
-    outlet = Outlet(samples_of(recording)[:300])
+def stream_from(outlet: Outlet, tmp_path: Path, timeout: str) -> subprocess.CompletedProcess[str]:
+    """``eirl stream`` from ``outlet`` into ``tmp_path/s.mcap``; the outlet is closed after."""
     try:
-        t = time.monotonic()
-        r = stream("--source", f"lsl:{outlet.name}", "--timeout", "2", "--out", str(tmp_path / "s.mcap"), cwd=tmp_path)
+        return stream(
+            "--source", f"lsl:{outlet.name}", "--timeout", timeout, "--out", str(tmp_path / "s.mcap"), cwd=tmp_path
+        )
     finally:
         outlet.close()
+
+
+def test_lsl_stream_that_stops_is_a_timeout_error(tmp_path: Path, recording: Path) -> None:
+    outlet = Outlet(samples_of(recording)[:300])
+    t = time.monotonic()
+    r = stream_from(outlet, tmp_path, "2")
     assert r.returncode == 2 and "stopped: no sample for 2 s" in r.stderr, r.stderr
     assert time.monotonic() - t < TIMEOUT
     assert not (tmp_path / "s.mcap").exists()
 
 
 def test_lsl_outlet_that_closes_is_a_lost_stream_error(tmp_path: Path, recording: Path) -> None:
-    outlet = Outlet(samples_of(recording)[:300], linger=False)
-    try:
-        r = stream("--source", f"lsl:{outlet.name}", "--timeout", "30", "--out", str(tmp_path / "s.mcap"), cwd=tmp_path)
-    finally:
-        outlet.close()
+    r = stream_from(Outlet(samples_of(recording)[:300], linger=False), tmp_path, "30")
     # Reported when the connection breaks (not as 30 s without samples, the other message).
     assert r.returncode == 2 and "was lost (its outlet closed)" in r.stderr, r.stderr
     assert not (tmp_path / "s.mcap").exists()
@@ -169,11 +173,7 @@ def test_lsl_outlet_that_closes_is_a_lost_stream_error(tmp_path: Path, recording
 def test_lsl_nan_sample_is_an_error(tmp_path: Path) -> None:
     x = np.zeros(400, np.float32)
     x[123] = np.nan
-    outlet = Outlet(x)
-    try:
-        r = stream("--source", f"lsl:{outlet.name}", "--timeout", "30", "--out", str(tmp_path / "s.mcap"), cwd=tmp_path)
-    finally:
-        outlet.close()
+    r = stream_from(Outlet(x), tmp_path, "30")
     assert r.returncode == 2 and "stream sample 123 is not finite" in r.stderr, r.stderr
     assert not (tmp_path / "s.mcap").exists()
 

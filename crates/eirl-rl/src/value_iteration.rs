@@ -642,33 +642,34 @@ impl Stages {
         }
     }
 
-    /// The best action of position `i` and its `Q'` (its self-loop solved), from `Y` and the
-    /// state's value `xi`; the first of equal values.
+    /// The backup of position `i` from `Y`: its value becomes the best action's `Q'` (its
+    /// self-loop solved; the first of equal values) and its greedy action that action (`changed`
+    /// set when it is another). Returns the change of the value.
     #[inline(always)]
-    fn backup(&self, i: usize, xi: f64, y: &[f64]) -> (f64, u8) {
+    fn update(&self, i: usize, x: &mut [f64], y: &[f64], greedy: &mut [u8], changed: &mut bool) -> f64 {
         let (mut best, mut arg) = (f64::NEG_INFINITY, 0u8);
         for a in 0..4 {
             let row = 4 * i + a;
             let k = self.solved[row];
-            let q = k * self.moved(row, y) - (k - 1.0) * xi;
+            let q = k * self.moved(row, y) - (k - 1.0) * x[i];
             if q > best {
                 (best, arg) = (q, a as u8);
             }
         }
-        (best, arg)
+        let delta = best - x[i];
+        x[i] = best;
+        *changed |= greedy[i] != arg;
+        greedy[i] = arg;
+        delta
     }
 
     /// A forward Gauss–Seidel sweep over every live position, without a worklist: what
-    /// [`Stages::pass`] does with every position marked and no `theta`, without the bitmap.
+    /// [`Stages::pass`] does with every position marked, without the bitmap or the marking.
     fn sweep(&self, x: &mut [f64], y: &mut [f64], greedy: &mut [u8]) -> (f64, bool) {
         let (mut residual, mut changed) = (0.0f64, false);
         for i in 0..self.live {
-            let (best, arg) = self.backup(i, x[i], y);
-            let delta = best - x[i];
+            let delta = self.update(i, x, y, greedy, &mut changed);
             residual = residual.max(delta.abs());
-            x[i] = best;
-            changed |= greedy[i] != arg;
-            greedy[i] = arg;
             if delta != 0.0 {
                 self.push_into(i, delta, y);
             }
@@ -678,8 +679,7 @@ impl Stages {
 
     /// A forward Gauss–Seidel pass over the positions marked in `active` (a bitmap, cleared as
     /// they are visited), in order. An update that has moved some `Y(j)` by `theta` or more in
-    /// all since `Y(j)`'s readers were last marked (`pending[j]` accumulates it; `None`: no marking,
-    /// for full sweeps) marks them
+    /// all since `Y(j)`'s readers were last marked (`pending[j]` accumulates it) marks them
     /// again: a reader after the current position is visited in this pass, one before it in the
     /// next. Returns the largest change, whether a greedy action changed and the number of
     /// states updated.
@@ -690,7 +690,7 @@ impl Stages {
         greedy: &mut [u8],
         active: &mut [u64],
         pending: &mut [f64],
-        theta: Option<f64>,
+        theta: f64,
     ) -> (f64, bool, usize) {
         let (mut residual, mut changed, mut count) = (0.0f64, false, 0usize);
         // `floor`: the bits of the current word at or below the last position visited, which
@@ -707,12 +707,8 @@ impl Stages {
             active[word] &= !(1u64 << bit);
             floor = if bit == 63 { u64::MAX } else { (1u64 << (bit + 1)) - 1 };
             count += 1;
-            let (best, arg) = self.backup(i, x[i], y);
-            let delta = best - x[i];
+            let delta = self.update(i, x, y, greedy, &mut changed);
             residual = residual.max(delta.abs());
-            x[i] = best;
-            changed |= greedy[i] != arg;
-            greedy[i] = arg;
             if delta == 0.0 {
                 continue;
             }
@@ -721,7 +717,6 @@ impl Stages {
                 let j = j as usize;
                 let d = w * delta;
                 y[j] += d;
-                let Some(theta) = theta else { continue };
                 pending[j] += d.abs();
                 if pending[j] >= theta {
                     pending[j] = 0.0;
@@ -960,7 +955,7 @@ fn value_ordered(
         let (was_full, was_exact) = (full, exact);
         let (changed, visited);
         (residual, changed, visited) = if marking {
-            st.pass(&mut x, &mut y, &mut greedy, &mut active, &mut pending, Some(theta))
+            st.pass(&mut x, &mut y, &mut greedy, &mut active, &mut pending, theta)
         } else {
             // Every position is marked: a plain sweep (the bitmap is marked again below).
             let (residual, changed) = st.sweep(&mut x, &mut y, &mut greedy);
