@@ -1,7 +1,7 @@
 //! eirl-irl benches: a whole max-margin run on the deterministic 8×8 map with exact μ (five
 //! expert paths of risk 4), one max-margin SOCP solve (k = 6, 6 learner μ's) beside Clarabel's
-//! own solve time, the simplex QP, exact μ, and a whole max-margin run on a 64×64 random map
-//! (time and iterations printed).
+//! own solve time, the simplex QP, exact μ, and whole max-margin runs on 64×64 and 256×256
+//! random maps (iterations and the time of value iteration, exact μ and Clarabel printed).
 //!
 //! Run: `cargo bench -p eirl-benches --bench irl -- --noplot`.
 
@@ -81,24 +81,41 @@ fn bench(c: &mut Criterion) {
         })
     });
 
-    // 64×64: the expert follows an A* path; learner μ's exactly, value iteration inside.
-    let big = GridWorld::deterministic(GridMap::random(64, 0.8, 1).expect("random map")).expect("world");
-    let big_phi = Features::default_for(big.map());
-    let path = eirl_rl::astar(big.map()).expect("a path");
-    let big_demos = demos_from_path(&big, &path).expect("a walk");
-    let big_mu = empirical_expectations(&big_phi, &big_demos.trajectories, 0.9).expect("mu_e");
-    let r = apprenticeship(&big, &big_phi, &big_mu, &params).expect("run");
-    println!(
-        "64x64 max-margin: {:?} after {} iterations, final t = {:.2e}, {:.1} ms in total ({:.1} ms in value iteration)",
-        r.status,
-        r.iterations,
-        r.margins.last().copied().unwrap_or(f64::NAN),
-        r.total_time * 1e3,
-        r.inner_times.iter().sum::<f64>() * 1e3
-    );
-    g.bench_function("max_margin_run_64x64_exact_mu", |b| {
-        b.iter(|| apprenticeship(black_box(&big), &big_phi, &big_mu, &params).expect("run"))
-    });
+    // Random maps: the expert follows an A* path; learner μ's exactly, value iteration inside.
+    // Sizes from `EIRL_BENCH_MM_SIZES` (default `64,256` with `--bench`, `64` in test mode, where
+    // CI's `cargo test --benches` runs each bench once); the criterion timing on 64×64.
+    let bench_mode = std::env::args().any(|a| a == "--bench");
+    let sizes: Vec<usize> = std::env::var("EIRL_BENCH_MM_SIZES")
+        .ok()
+        .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
+        .unwrap_or_else(|| if bench_mode { vec![64, 256] } else { vec![64] });
+    for &size in &sizes {
+        let big =
+            GridWorld::deterministic(GridMap::random(size, 0.8, 1).expect("random map")).expect("world");
+        let big_phi = Features::default_for(big.map());
+        let path = eirl_rl::astar(big.map()).expect("a path");
+        let big_demos = demos_from_path(&big, &path).expect("a walk");
+        let big_mu = empirical_expectations(&big_phi, &big_demos.trajectories, 0.9).expect("mu_e");
+        for _ in 0..3 {
+            let r = apprenticeship(&big, &big_phi, &big_mu, &params).expect("run");
+            println!(
+                "{size}x{size} max-margin: {:?} after {} iterations, final t = {:.2e}, {:.1} ms in total: \
+                 value iteration {:.1} ms, exact mu {:.1} ms, Clarabel {:.1} ms",
+                r.status,
+                r.iterations,
+                r.margins.last().copied().unwrap_or(f64::NAN),
+                r.total_time * 1e3,
+                r.inner_times.iter().sum::<f64>() * 1e3,
+                r.mu_times.iter().sum::<f64>() * 1e3,
+                r.solver_times.iter().sum::<f64>() * 1e3
+            );
+        }
+        if size == 64 {
+            g.bench_function("max_margin_run_64x64_exact_mu", |b| {
+                b.iter(|| apprenticeship(black_box(&big), &big_phi, &big_mu, &params).expect("run"))
+            });
+        }
+    }
     g.finish();
 }
 

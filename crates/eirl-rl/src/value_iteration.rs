@@ -54,9 +54,12 @@ pub enum SweepOrder {
     /// likeliest next state of a greedy move is (nearly always) swept before the state itself and
     /// a sweep carries the values from the goals across the whole map. The sweeps run through the
     /// model's two stages ([`eirl_gridworld::FactoredModel`]: the move, then the wind's push),
-    /// copied into that order, with each action's self-loop solved exactly in its backup; after
-    /// the sweeps have brought the largest change down to `10⁵ · tol`, only the states whose
-    /// inputs moved are revisited, and a full sweep decides the stop (see [`value_iteration`]).
+    /// copied into that order, with each action's self-loop solved exactly in its backup. A full
+    /// sweep goes block by block (4,096 states of near-equal value) and sweeps each block up to
+    /// four times while it is in cache, which solves the wind's coupling within the band before
+    /// the sweep moves on; after the sweeps have brought the largest change down to `10⁵ · tol`,
+    /// only the states whose inputs moved are revisited, and a full sweep decides the stop (see
+    /// [`value_iteration`]).
     Value,
     /// State order, forwards and backwards on alternate sweeps (symmetric Gauss–Seidel): values
     /// flow both ways across the map in two sweeps, and each sweep streams through the model in
@@ -124,9 +127,10 @@ pub struct ValueIteration {
     /// products with the policy's chain and two Gauss–Seidel sweeps over it, each a quarter of
     /// a Bellman sweep's four rows per state).
     pub linear_iterations: usize,
-    /// State backups over all sweeps: `iterations × live states` for full sweeps; fewer under
-    /// [`SweepOrder::Value`], whose passes after the first revisit only the states whose inputs
-    /// moved. Divided by the live states, the sweeps' work in full sweeps.
+    /// State backups over all sweeps: `iterations × live states` for full sweeps. Under
+    /// [`SweepOrder::Value`] a full sweep repeats its blocks (up to 4 backups per state) and the
+    /// passes after it revisit only the states whose inputs moved. Divided by the live states,
+    /// the sweeps' work in full sweeps.
     pub backups: usize,
 }
 
@@ -663,18 +667,39 @@ impl Stages {
         delta
     }
 
-    /// A forward Gauss–Seidel sweep over every live position, without a worklist: what
-    /// [`Stages::pass`] does with every position marked, without the bitmap or the marking.
-    fn sweep(&self, x: &mut [f64], y: &mut [f64], greedy: &mut [u8]) -> (f64, bool) {
-        let (mut residual, mut changed) = (0.0f64, false);
-        for i in 0..self.live {
-            let delta = self.update(i, x, y, greedy, &mut changed);
-            residual = residual.max(delta.abs());
-            if delta != 0.0 {
-                self.push_into(i, delta, y);
+    /// A forward Gauss–Seidel sweep over every live position, without a worklist, block by
+    /// block: each run of [`BLOCK`] positions is swept again, while its data is in cache, until
+    /// its largest change is at most [`BLOCK_SHARE`] of its first sweep's or below `tol` (at
+    /// most [`BLOCK_SWEEPS`] times). In value order a block is a band of near-equal values,
+    /// whose states the wind couples both ways; the repeats solve that coupling before the sweep
+    /// moves on, so stale reads are left at the blocks' edges only. A block whose first sweep
+    /// moves no value by `tol` is not repeated, so a sweep whose result is below `tol` is a plain
+    /// Gauss–Seidel sweep (the stopping rule's bound holds). Returns the largest change of the
+    /// blocks' first sweeps, whether a greedy action changed and the number of state updates.
+    fn sweep(&self, x: &mut [f64], y: &mut [f64], greedy: &mut [u8], tol: f64) -> (f64, bool, usize) {
+        let (mut residual, mut changed, mut count) = (0.0f64, false, 0usize);
+        for lo in (0..self.live).step_by(BLOCK) {
+            let hi = (lo + BLOCK).min(self.live);
+            let mut first = None;
+            for _ in 0..BLOCK_SWEEPS {
+                let mut largest = 0.0f64;
+                for i in lo..hi {
+                    let delta = self.update(i, x, y, greedy, &mut changed);
+                    largest = largest.max(delta.abs());
+                    if delta != 0.0 {
+                        self.push_into(i, delta, y);
+                    }
+                }
+                count += hi - lo;
+                let first = *first.get_or_insert(largest);
+                // `!(a > b)`, not `a <= b`: a NaN ends the block's repeats.
+                if !(largest > BLOCK_SHARE * first && largest >= tol) {
+                    break;
+                }
             }
+            residual = residual.max(first.unwrap_or(0.0));
         }
-        (residual, changed)
+        (residual, changed, count)
     }
 
     /// A forward Gauss–Seidel pass over the positions marked in `active` (a bitmap, cleared as
@@ -886,6 +911,17 @@ const THETA: f64 = 0.25;
 /// nearly every state moves in every pass, and marking costs more than it saves: 256×256 det +
 /// wind, 104 ms against 148 ms with the worklist from the first pass; ARCHITECTURE.md).
 const WORKLIST_BELOW: f64 = 1e5;
+/// Positions per block of a full sweep in value order ([`Stages::sweep`]): 4,096 states'
+/// stages and values (about 0.5 MB) stay in a core's L2 cache between a block's sweeps. 512×512
+/// det + wind, γ = 0.99, best of 5: 2,048 232–266 ms, 4,096 203–206 ms, 8,192 210–221 ms, against
+/// 412 ms without blocks (our measurements, ARCHITECTURE.md).
+const BLOCK: usize = 4096;
+/// At most this many sweeps of a block per full sweep (3: 258 ms, 4: 203 ms, 6: 206 ms at
+/// 512×512 with blocks of 4,096).
+const BLOCK_SWEEPS: usize = 4;
+/// A block is swept again while its last sweep's largest change is above this share of its
+/// first sweep's.
+const BLOCK_SHARE: f64 = 0.01;
 /// The passes after which the value order is refreshed (the states re-sorted by their current
 /// values): early values order the states roughly, and a stale order makes the sweeps lag. At
 /// 256×256, det + wind, γ = 0.99: 53 sweeps' worth of backups with the one re-sort after pass 1,
@@ -958,8 +994,7 @@ fn value_ordered(
             st.pass(&mut x, &mut y, &mut greedy, &mut active, &mut pending, theta)
         } else {
             // Every position is marked: a plain sweep (the bitmap is marked again below).
-            let (residual, changed) = st.sweep(&mut x, &mut y, &mut greedy);
-            (residual, changed, live)
+            st.sweep(&mut x, &mut y, &mut greedy, params.tol)
         };
         backups += visited;
         (full, exact) = (false, false);

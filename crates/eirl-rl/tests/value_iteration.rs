@@ -318,7 +318,7 @@ fn the_value_order_solves_a_deterministic_map_in_two_sweeps() {
 
 /// On maps large enough for the value order's re-sorts (after passes 1, 4 and 16) and its
 /// worklist to act, it reaches the state-order sweeps' fixed point, with fewer backups than
-/// full sweeps would make, and the same greedy policy wherever the Q values are not near a tie.
+/// the state-order sweeps make (its blocked sweeps included), and the same greedy policy wherever the Q values are not near a tie.
 #[test]
 fn the_value_order_with_its_worklist_matches_the_state_order_on_larger_maps() {
     let tol = 1e-9;
@@ -356,10 +356,11 @@ fn the_value_order_with_its_worklist_matches_the_state_order_on_larger_maps() {
                 assert!(vi.residual < tol);
                 if !dynamics.slippery {
                     assert!(
-                        vi.backups < vi.iterations * live,
-                        "{size}: the worklist skipped nothing ({} backups in {} passes)",
+                        vi.backups < reference.backups,
+                        "{size}: {} backups in {} passes against the state order's {}",
                         vi.backups,
-                        vi.iterations
+                        vi.iterations,
+                        reference.backups
                     );
                 }
                 for s in 0..w.n_states() {
