@@ -18,10 +18,12 @@ On the random maps ``GridMap.random(N, 0.8, 7)`` with wind 0.1, gamma = 0.99, to
 
 Prints a table and writes the figures as JSON (``--json``, read by ``plot_speed.py``).
 Usage: ``python benches/python/bench_planning.py [--sizes 64,128,256] [--json out.json]
-[--no-old] [--no-scipy]`` (``--no-old`` skips both older solvers). Timings are the best of ``--repeats`` runs (one run above 256²); the
-step-limited evaluation (limit 2·S, which a wandering policy runs to the end) is timed up to
-``--limit-eval-max`` (256). The first solve on a world also builds its two-stage model
-(``GridWorld`` keeps it): a single run, as above 256², includes that build.
+[--no-old] [--no-scipy]`` (``--no-old`` skips both older solvers). Timings are the best of
+``--repeats`` runs on one world (one run above 512²); the step-limited evaluation (limit 2·S,
+which a wandering policy runs to the end) is timed up to ``--limit-eval-max`` (256). The first
+solve on a world also builds its two-stage model (``GridWorld`` keeps it, as scipy's peer keeps
+its CSR matrix): a single run, as at 1024², includes that build; the ``build_s`` field of the
+JSON is the first solve's time less the best.
 """
 
 from __future__ import annotations
@@ -110,11 +112,18 @@ def main() -> None:
         for slippery in (False, True):
             world = eirl.GridWorld(m, is_slippery=slippery, wind=WIND)
             row: dict[str, Any] = {"n": n, "dynamics": "slippery+wind" if slippery else "deterministic+wind"}
-            reps = args.repeats if n <= 256 else 1
-            t_new, res = best_of(reps, lambda: eirl.value_iteration(world, GAMMA, TOL, full=True))
+            reps = args.repeats if n <= 512 else 1
+            t0 = time.perf_counter()
+            res = eirl.value_iteration(world, GAMMA, TOL, full=True)
+            t_first = time.perf_counter() - t0
+            t_new = t_first
+            if reps > 1:
+                t_new, res = best_of(reps - 1, lambda: eirl.value_iteration(world, GAMMA, TOL, full=True))
+                t_new = min(t_new, t_first)
             live = sum(t not in "HG" for t in "".join(m.to_rows()))
             row.update(
                 vi_s=t_new,
+                build_s=t_first - t_new,
                 sweeps=res.iterations,
                 backup_sweeps=res.backups / live,
                 linear_iterations=res.linear_iterations,

@@ -42,10 +42,11 @@ impl ViParams {
 /// the order only decides how many sweeps reach it and what each costs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SweepOrder {
-    /// [`SweepOrder::Value`] on a deterministic world, [`SweepOrder::Alternating`] on a slippery
-    /// one (the default). On slippery worlds the value order's copy of the model's stages adds
-    /// to the flat model's memory (a 1024×1024 slippery + wind world holds 34 M flat entries), and
-    /// its gain there is small: the policy solves do the work (ARCHITECTURE.md).
+    /// [`SweepOrder::Value`] (the default), except on a slippery map of at most 4,096 states on
+    /// the ice, where [`SweepOrder::Alternating`] with the policy solves is faster. On slippery
+    /// maps the value order runs without policy solves (plain sweeps and its worklist: faster
+    /// there, ARCHITECTURE.md); its copy of the model's stages adds about 200 MiB to a
+    /// 1024×1024 slippery + wind world's 633 MiB, which peaks under 1 GiB.
     #[default]
     Auto,
     /// Outwards from the goals, then by decreasing value (issue 10): the first sweep visits the
@@ -99,7 +100,8 @@ pub enum ViSolver {
     /// failed solve. Under [`SweepOrder::Value`] solves run on slippery worlds only, and only
     /// while the passes contract slowly (by less than a factor 0.9 per pass over the last two),
     /// matrix-free through the model's two stages: on a deterministic windy map the ordered
-    /// passes alone are cheaper (one BiCGSTAB iteration costs about four passes).
+    /// passes alone are cheaper (one BiCGSTAB iteration costs about four passes). With
+    /// [`SweepOrder::Auto`] the value order runs without solves on slippery maps too.
     #[default]
     PolicyIteration,
     /// Gauss–Seidel Bellman sweeps only.
@@ -136,8 +138,8 @@ pub struct ValueIteration {
 
 /// Solves `V(s) = max_a Σ_{s'} T[s, a, s'] · (r(s, s') + γ V(s'))` over the sparse model:
 /// forward Gauss–Seidel Bellman sweeps outwards from the goals, then in decreasing order of value
-/// ([`SweepOrder::Value`]), with a linear solve of the greedy policy's values once the sweeps
-/// contract slowly (a slippery world; [`ViSolver::PolicyIteration`]).
+/// ([`SweepOrder::Value`]); on a small slippery map, alternating sweeps with linear solves of the
+/// greedy policy's values ([`SweepOrder::Auto`], [`ViSolver::PolicyIteration`]).
 ///
 /// Terminal states are absorbing with reward 0, so `V = 0` there and they are not swept. The
 /// iteration stops once a full sweep changes no value by `tol` or more
@@ -280,13 +282,23 @@ pub fn value_iteration_with(
             v[s] = init[s];
         }
     }
-    let order = match options.order {
-        SweepOrder::Auto if world.dynamics().slippery => SweepOrder::Alternating,
-        SweepOrder::Auto => SweepOrder::Value,
-        order => order,
+    let slippery = world.dynamics().slippery;
+    let (order, solver) = match options.order {
+        // A slippery map within one block: the value order's sweeps are one block's repeats,
+        // and the policy solves of the alternating sweeps converge faster (64×64: 12 ms against
+        // 21–28 ms; 80×80 and up the value order is faster; ARCHITECTURE.md).
+        SweepOrder::Auto if slippery && (0..n).filter(|&s| !map.is_terminal(s)).count() <= BLOCK => {
+            (SweepOrder::Alternating, options.solver)
+        }
+        // Larger slippery maps: the value order's blocked sweeps and worklist, without policy
+        // solves, which cost more than they save there (256×256: 95–107 ms against 200 ms with
+        // solves and 314 ms for the alternating sweeps with solves).
+        SweepOrder::Auto if slippery => (SweepOrder::Value, ViSolver::Sweeps),
+        SweepOrder::Auto => (SweepOrder::Value, options.solver),
+        order => (order, options.solver),
     };
     if order == SweepOrder::Value {
-        return value_ordered(world, &r, v, options.init.is_some(), params, options.solver);
+        return value_ordered(world, &r, v, options.init.is_some(), params, solver);
     }
     let live = sweep_order(map, order);
     let backup = |v: &[f64], s: usize, a: usize| {
@@ -297,7 +309,7 @@ pub fn value_iteration_with(
     let (mut policy_solves, mut linear_iterations) = (0, 0);
     let mut residual = f64::INFINITY;
     let mut greedy = vec![u8::MAX; n];
-    let policy_iteration = options.solver == ViSolver::PolicyIteration && gamma < 1.0;
+    let policy_iteration = solver == ViSolver::PolicyIteration && gamma < 1.0;
     let mut pos = Vec::new();
     let flow = if policy_iteration { sweep_order(map, SweepOrder::GoalDistance) } else { Vec::new() };
     if policy_iteration {
@@ -396,7 +408,10 @@ struct Stages {
     /// Row `4 i + a`: the move stage of position `i`'s action `a`, columns as positions.
     m_off: Vec<u32>,
     m_col: Vec<u32>,
-    m_p: Vec<f64>,
+    /// Each entry's probability as an index into `m_table` (the move stage's few distinct
+    /// probabilities: a slip rule gives a handful), 2 bytes per entry instead of 8.
+    m_p: Vec<u16>,
+    m_table: Vec<f64>,
     /// Row `i` (live), `wt_stride` entries from `i · wt_stride`: the live positions `j` whose
     /// push can end in `i`, with `γ W[j, i]`; a row with fewer is padded with `(i, 0)`, so that
     /// every row has the same length (at most 5 on a windy grid) and its loop a fixed count.
@@ -450,7 +465,22 @@ impl Stages {
         }
         let move_nnz = m_off[4 * live] as usize;
         let mut m_col = limits::try_filled(STAGES, move_nnz, 0u32)?;
-        let mut m_p = limits::try_filled(STAGES, move_nnz, 0.0f64)?;
+        let mut m_p = limits::try_filled(STAGES, move_nnz, 0u16)?;
+        let mut m_table: Vec<f64> = Vec::new();
+        let mut code = |p: f64| -> Result<u16> {
+            if let Some(c) = m_table.iter().position(|&q| q.to_bits() == p.to_bits()) {
+                return Ok(c as u16);
+            }
+            if m_table.len() > usize::from(u16::MAX) {
+                return Err(Error::InvalidParameter {
+                    name: "dynamics",
+                    value: format!("{} distinct move probabilities", m_table.len() + 1),
+                    why: "the value order holds at most 65,536 distinct move probabilities; use another sweep order",
+                });
+            }
+            m_table.push(p);
+            Ok((m_table.len() - 1) as u16)
+        };
         let mut solved = limits::try_filled(STAGES, 4 * live, 1.0f64)?;
         for s in (0..n).filter(|&s| is_live(s)) {
             let i = pos[s] as usize;
@@ -459,7 +489,7 @@ impl Stages {
                 let lo = m_off[4 * i + a] as usize;
                 let mut stay = 0.0;
                 for (k, (&u, &pu)) in next.iter().zip(prob).enumerate() {
-                    (m_col[lo + k], m_p[lo + k]) = (pos[u as usize], pu);
+                    (m_col[lo + k], m_p[lo + k]) = (pos[u as usize], code(pu)?);
                     let (to, pw) = f.wind(u as usize);
                     stay += to
                         .iter()
@@ -506,10 +536,10 @@ impl Stages {
                 }
             }
         }
-        let unit = m_col.len() == 4 * live && m_p.iter().all(|&p| p == 1.0);
+        let unit = m_col.len() == 4 * live && m_table.iter().all(|&p| p == 1.0);
         if unit {
             // One cell per row: the offsets are the row numbers and the probabilities 1.
-            (m_off, m_p) = (Vec::new(), Vec::new());
+            (m_off, m_p, m_table) = (Vec::new(), Vec::new(), vec![1.0]);
         }
         let (rd_off, readers) = (Vec::new(), Vec::new());
         Ok(Self {
@@ -518,6 +548,7 @@ impl Stages {
             m_off,
             m_col,
             m_p,
+            m_table,
             wt_stride,
             wt_from,
             wt_w,
@@ -531,9 +562,26 @@ impl Stages {
 
     /// The same stages with the live states re-ordered: new position `k` is old position
     /// `idx[k]` (a permutation of `0..live`; the terminal cells keep their positions). Rows are
-    /// copied and their columns renumbered; nothing is recomputed.
-    fn permuted(&self, idx: &[u32]) -> Result<Self> {
-        let (live, n) = (self.live, self.cells.len());
+    /// copied and their columns renumbered; nothing is recomputed. Each old array is freed once
+    /// its copy is made, so the peak is the stages plus their largest array, not two copies.
+    fn permuted(self, idx: &[u32]) -> Result<Self> {
+        let Self {
+            cells,
+            live,
+            m_off,
+            m_col,
+            m_p,
+            m_table,
+            wt_stride,
+            wt_from,
+            wt_w,
+            rd_off,
+            readers,
+            base,
+            solved,
+            unit,
+        } = self;
+        let n = cells.len();
         let mut inv = limits::try_vec::<u32>(STAGES, n)?;
         inv.resize(n, 0);
         for (k, &old) in idx.iter().enumerate() {
@@ -542,42 +590,38 @@ impl Stages {
         for (j, slot) in inv.iter_mut().enumerate().skip(live) {
             *slot = j as u32;
         }
-        let mut cells = limits::try_vec::<u32>(STAGES, n)?;
-        cells.extend(idx.iter().map(|&o| self.cells[o as usize]));
-        cells.extend_from_slice(&self.cells[live..]);
-        let mut base = limits::try_vec::<f64>(STAGES, n)?;
-        base.extend(idx.iter().map(|&o| self.base[o as usize]));
-        base.extend_from_slice(&self.base[live..]);
-        let mut solved = limits::try_vec::<f64>(STAGES, 4 * live)?;
-        for &o in idx {
-            let o = 4 * o as usize;
-            let row: &[f64; 4] = self.solved[o..o + 4].try_into().expect("four actions per state");
-            solved.extend(row);
-        }
-        let (m_off, m_col, m_p) = if self.unit {
-            let mut m_col = limits::try_vec::<u32>(STAGES, 4 * live)?;
+        // Gathers `per` consecutive entries per position, live positions in the new order, the
+        // rest (terminal cells) in place, renumbered by `f`; the old array is dropped here.
+        fn gather<T: Copy>(old: Vec<T>, idx: &[u32], per: usize, f: impl Fn(T) -> T) -> Result<Vec<T>> {
+            let mut new = limits::try_vec::<T>(STAGES, old.len())?;
             for &o in idx {
-                let o = 4 * o as usize;
-                let row: &[u32; 4] = self.m_col[o..o + 4].try_into().expect("four actions per state");
-                m_col.extend(row.iter().map(|&j| inv[j as usize]));
+                let o = per * o as usize;
+                new.extend(old[o..o + per].iter().map(|&e| f(e)));
             }
-            (Vec::new(), m_col, Vec::new())
-        } else {
-            permute_rows(idx, &inv, 4, &self.m_off, &self.m_col, Some(&self.m_p))?
-        };
-        let wt_stride = self.wt_stride;
-        let mut wt_from = limits::try_vec::<u32>(STAGES, self.wt_from.len())?;
-        let mut wt_w = limits::try_vec::<f64>(STAGES, self.wt_w.len())?;
-        for &o in idx {
-            let o = wt_stride * o as usize;
-            wt_from.extend(self.wt_from[o..o + wt_stride].iter().map(|&j| inv[j as usize]));
-            wt_w.extend_from_slice(&self.wt_w[o..o + wt_stride]);
+            new.extend_from_slice(&old[per * idx.len()..]);
+            Ok(new)
         }
-        let (rd_off, readers) = if self.rd_off.is_empty() {
-            (Vec::new(), Vec::new())
+        let cells = gather(cells, idx, 1, |c| c)?;
+        let base = gather(base, idx, 1, |b| b)?;
+        let solved = gather(solved, idx, 4, |k| k)?;
+        let (m_off, m_col, m_p) = if unit {
+            (m_off, gather(m_col, idx, 4, |j| inv[j as usize])?, m_p)
         } else {
-            let (rd_off, readers, _) = permute_rows(idx, &inv, 1, &self.rd_off, &self.readers, None)?;
+            let (new_off, new_col) = permute_rows(idx, &inv, 4, &m_off, &m_col)?;
+            drop(m_col);
+            let mut new_p = limits::try_vec::<u16>(STAGES, m_p.len())?;
+            for &o in idx {
+                let (lo, hi) = (m_off[4 * o as usize] as usize, m_off[4 * (o as usize + 1)] as usize);
+                new_p.extend_from_slice(&m_p[lo..hi]);
+            }
+            (new_off, new_col, new_p)
+        };
+        let wt_from = gather(wt_from, idx, wt_stride, |j| inv[j as usize])?;
+        let wt_w = gather(wt_w, idx, wt_stride, |w| w)?;
+        let (rd_off, readers) = if rd_off.is_empty() {
             (rd_off, readers)
+        } else {
+            permute_rows(idx, &inv, 1, &rd_off, &readers)?
         };
         Ok(Self {
             cells,
@@ -585,6 +629,7 @@ impl Stages {
             m_off,
             m_col,
             m_p,
+            m_table,
             wt_stride,
             wt_from,
             wt_w,
@@ -592,7 +637,7 @@ impl Stages {
             readers,
             base,
             solved,
-            unit: self.unit,
+            unit,
         })
     }
 
@@ -623,15 +668,16 @@ impl Stages {
         if self.unit {
             return z[self.m_col[row] as usize];
         }
-        let (cols, prob) = self.move_row(row);
-        cols.iter().zip(prob).map(|(&j, &p)| p * z[j as usize]).sum()
+        let (cols, codes) = self.move_row(row);
+        cols.iter().zip(codes).map(|(&j, &c)| self.m_table[usize::from(c)] * z[j as usize]).sum()
     }
 
-    /// Row `4 i + a` of the move stage: its columns (positions) and probabilities.
+    /// Row `4 i + a` of the move stage: its columns (positions) and probabilities (as indices
+    /// into `m_table`).
     #[inline(always)]
-    fn move_row(&self, row: usize) -> (&[u32], &[f64]) {
+    fn move_row(&self, row: usize) -> (&[u32], &[u16]) {
         if self.unit {
-            return (&self.m_col[row..=row], &[1.0]);
+            return (&self.m_col[row..=row], &[0]);
         }
         let (lo, hi) = (self.m_off[row] as usize, self.m_off[row + 1] as usize);
         (&self.m_col[lo..hi], &self.m_p[lo..hi])
@@ -797,18 +843,16 @@ fn readers_of(live: usize, m_off: Option<&[u32]>, m_col: &[u32]) -> Result<(Vec<
 }
 
 /// The rows of a CSR matrix over positions (`per` rows per live position) in the order `idx`,
-/// with their columns renumbered by `inv` and their values (if any) carried along.
+/// with their columns renumbered by `inv` (the caller moves any values along).
 fn permute_rows(
     idx: &[u32],
     inv: &[u32],
     per: usize,
     off: &[u32],
     cols: &[u32],
-    vals: Option<&[f64]>,
-) -> Result<(Vec<u32>, Vec<u32>, Vec<f64>)> {
+) -> Result<(Vec<u32>, Vec<u32>)> {
     let mut new_off = limits::try_vec::<u32>(STAGES, per * idx.len() + 1)?;
     let mut new_cols = limits::try_vec::<u32>(STAGES, cols.len())?;
-    let mut new_vals = limits::try_vec::<f64>(STAGES, if vals.is_some() { cols.len() } else { 0 })?;
     new_off.push(0);
     for &o in idx {
         let (lo, hi) = (off[per * o as usize] as usize, off[per * (o as usize + 1)] as usize);
@@ -817,16 +861,9 @@ fn permute_rows(
         new_off.extend(
             off[per * o as usize + 1..=per * (o as usize + 1)].iter().map(|&e| (e as i64 + shift) as u32),
         );
-        for &j in &cols[lo..hi] {
-            new_cols.push(inv[j as usize]);
-        }
-        if let Some(vals) = vals {
-            for &p in &vals[lo..hi] {
-                new_vals.push(p);
-            }
-        }
+        new_cols.extend(cols[lo..hi].iter().map(|&j| inv[j as usize]));
     }
-    Ok((new_off, new_cols, new_vals))
+    Ok((new_off, new_cols))
 }
 
 /// `A = I − γ P_π` of a greedy policy through the two stages, matrix-free: `A x = x − M_π (γ W x)`,
@@ -1064,6 +1101,8 @@ fn value_ordered(
     for (&s, &xi) in st.cells.iter().zip(&x) {
         v[s as usize] = xi;
     }
+    // The copy of the stages and the sweeps' vectors are freed before `Q` is allocated.
+    drop((st, x, y, fresh, active, pending));
     let mut q = vec![0.0; v.len() * 4];
     // In cell order (each `Q(s, a)` is its own sum, so the order changes no bit; the flat rows
     // and the values then stream).
@@ -1172,9 +1211,12 @@ mod tests {
             };
             for row in 0..4 * live {
                 let entries = |st: &Stages| {
-                    let (cols, prob) = st.move_row(row);
-                    let mut e: Vec<(u32, u64)> =
-                        cols.iter().zip(prob).map(|(&j, &p)| (j, p.to_bits())).collect();
+                    let (cols, codes) = st.move_row(row);
+                    let mut e: Vec<(u32, u64)> = cols
+                        .iter()
+                        .zip(codes)
+                        .map(|(&j, &c)| (j, st.m_table[usize::from(c)].to_bits()))
+                        .collect();
                     e.sort_unstable();
                     e
                 };
