@@ -417,7 +417,9 @@ struct Stages {
     /// every row has the same length (at most 5 on a windy grid) and its loop a fixed count.
     wt_stride: usize,
     wt_from: Vec<u32>,
-    wt_w: Vec<f64>,
+    wt_w: Vec<u16>,
+    /// The distinct weights `γ W[j, i]` that `wt_w` indexes (0 first, for the padding).
+    wt_table: Vec<f64>,
     /// Row `j` (live): the live positions whose move stage reads `Y(j)`, each once. Only the
     /// worklist reads them, so they are built when it starts ([`Stages::with_readers`]; empty
     /// before, and a re-sort before then has none to copy).
@@ -427,10 +429,47 @@ struct Stages {
     base: Vec<f64>,
     /// Row `4 i + a`: `k = 1 / (1 − g)` for the action's self-loop `g = γ T[s, a, s]` (1 when `g`
     /// is 0 or 1), so that `Q' = k Q − (k − 1) V(s)`.
-    solved: Vec<f64>,
+    solved: Vec<u16>,
+    /// The distinct factors `k` that `solved` indexes (1 first).
+    k_table: Vec<f64>,
     /// Whether every move row is one cell with probability 1 (no slip): then `m_off` and `m_p`
     /// are not read.
     unit: bool,
+}
+
+/// Distinct `f64` values held once, with 2-byte codes for them: the stages' weights take a
+/// handful of values (a slip rule's probabilities, the wind's, the self-loop factors), so an
+/// entry keeps its code instead of 8 bytes, and a lookup in the table gives the same bits.
+#[derive(Default)]
+struct Codebook {
+    values: Vec<f64>,
+    codes: std::collections::HashMap<u64, u16>,
+}
+
+impl Codebook {
+    /// A codebook whose code 0 is `first` (the fill of an array of codes).
+    fn starting_with(first: f64) -> Self {
+        let mut book = Self::default();
+        book.values.push(first);
+        book.codes.insert(first.to_bits(), 0);
+        book
+    }
+
+    /// The code of `v`, added if new; more than 65,536 distinct values is an error.
+    fn code(&mut self, v: f64) -> Result<u16> {
+        if let Some(&c) = self.codes.get(&v.to_bits()) {
+            return Ok(c);
+        }
+        let c = u16::try_from(self.values.len()).map_err(|_| Error::InvalidParameter {
+            name: "dynamics",
+            value: "more than 65,536 distinct transition weights".to_string(),
+            why: "the value order holds at most 65,536 distinct move, wind and self-loop weights; use \
+                  order=\"alternating\"",
+        })?;
+        self.values.push(v);
+        self.codes.insert(v.to_bits(), c);
+        Ok(c)
+    }
 }
 
 /// What [`Stages::new`] and [`Stages::permuted`] call their allocations.
@@ -466,22 +505,10 @@ impl Stages {
         let move_nnz = m_off[4 * live] as usize;
         let mut m_col = limits::try_filled(STAGES, move_nnz, 0u32)?;
         let mut m_p = limits::try_filled(STAGES, move_nnz, 0u16)?;
-        let mut m_table: Vec<f64> = Vec::new();
-        let mut code = |p: f64| -> Result<u16> {
-            if let Some(c) = m_table.iter().position(|&q| q.to_bits() == p.to_bits()) {
-                return Ok(c as u16);
-            }
-            if m_table.len() > usize::from(u16::MAX) {
-                return Err(Error::InvalidParameter {
-                    name: "dynamics",
-                    value: format!("{} distinct move probabilities", m_table.len() + 1),
-                    why: "the value order holds at most 65,536 distinct move probabilities; use another sweep order",
-                });
-            }
-            m_table.push(p);
-            Ok((m_table.len() - 1) as u16)
-        };
-        let mut solved = limits::try_filled(STAGES, 4 * live, 1.0f64)?;
+        let mut m_book = Codebook::default();
+        // Code 0 is `k = 1` (no self-loop), the fill.
+        let mut k_book = Codebook::starting_with(1.0);
+        let mut solved = limits::try_filled(STAGES, 4 * live, 0u16)?;
         for s in (0..n).filter(|&s| is_live(s)) {
             let i = pos[s] as usize;
             for a in 0..4 {
@@ -489,7 +516,7 @@ impl Stages {
                 let lo = m_off[4 * i + a] as usize;
                 let mut stay = 0.0;
                 for (k, (&u, &pu)) in next.iter().zip(prob).enumerate() {
-                    (m_col[lo + k], m_p[lo + k]) = (pos[u as usize], code(pu)?);
+                    (m_col[lo + k], m_p[lo + k]) = (pos[u as usize], m_book.code(pu)?);
                     let (to, pw) = f.wind(u as usize);
                     stay += to
                         .iter()
@@ -499,7 +526,7 @@ impl Stages {
                 }
                 let g = gamma * stay;
                 if g > 0.0 && g < 1.0 {
-                    solved[4 * i + a] = 1.0 / (1.0 - g);
+                    solved[4 * i + a] = k_book.code(1.0 / (1.0 - g))?;
                 }
             }
         }
@@ -519,7 +546,9 @@ impl Stages {
         let wt_stride = counts.iter().copied().max().unwrap_or(0).max(1) as usize;
         let mut wt_from = limits::try_vec::<u32>(STAGES, live * wt_stride)?;
         wt_from.extend((0..live as u32).flat_map(|i| std::iter::repeat_n(i, wt_stride)));
-        let mut wt_w = limits::try_filled(STAGES, live * wt_stride, 0.0f64)?;
+        // Code 0 is the padding's weight 0.
+        let mut wt_book = Codebook::starting_with(0.0);
+        let mut wt_w = limits::try_filled(STAGES, live * wt_stride, 0u16)?;
         counts.fill(0);
         let mut fill = counts;
         // The entries of a row come in cell order; their order changes no sum (each is added to
@@ -531,16 +560,18 @@ impl Stages {
                 if is_live(t as usize) {
                     let i = pos[t as usize] as usize;
                     let k = i * wt_stride + fill[i] as usize;
-                    (wt_from[k], wt_w[k]) = (j, gamma * p);
+                    (wt_from[k], wt_w[k]) = (j, wt_book.code(gamma * p)?);
                     fill[i] += 1;
                 }
             }
         }
+        let mut m_table = m_book.values;
         let unit = m_col.len() == 4 * live && m_table.iter().all(|&p| p == 1.0);
         if unit {
             // One cell per row: the offsets are the row numbers and the probabilities 1.
             (m_off, m_p, m_table) = (Vec::new(), Vec::new(), vec![1.0]);
         }
+        let (wt_table, k_table) = (wt_book.values, k_book.values);
         let (rd_off, readers) = (Vec::new(), Vec::new());
         Ok(Self {
             cells,
@@ -552,10 +583,12 @@ impl Stages {
             wt_stride,
             wt_from,
             wt_w,
+            wt_table,
             rd_off,
             readers,
             base,
             solved,
+            k_table,
             unit,
         })
     }
@@ -575,10 +608,12 @@ impl Stages {
             wt_stride,
             wt_from,
             wt_w,
+            wt_table,
             rd_off,
             readers,
             base,
             solved,
+            k_table,
             unit,
         } = self;
         let n = cells.len();
@@ -633,10 +668,12 @@ impl Stages {
             wt_stride,
             wt_from,
             wt_w,
+            wt_table,
             rd_off,
             readers,
             base,
             solved,
+            k_table,
             unit,
         })
     }
@@ -688,7 +725,7 @@ impl Stages {
     fn push_into(&self, i: usize, zi: f64, t: &mut [f64]) {
         let (lo, hi) = (i * self.wt_stride, (i + 1) * self.wt_stride);
         for (&j, &w) in self.wt_from[lo..hi].iter().zip(&self.wt_w[lo..hi]) {
-            t[j as usize] += w * zi;
+            t[j as usize] += self.wt_table[usize::from(w)] * zi;
         }
     }
 
@@ -700,7 +737,7 @@ impl Stages {
         let (mut best, mut arg) = (f64::NEG_INFINITY, 0u8);
         for a in 0..4 {
             let row = 4 * i + a;
-            let k = self.solved[row];
+            let k = self.k_table[usize::from(self.solved[row])];
             let q = k * self.moved(row, y) - (k - 1.0) * x[i];
             if q > best {
                 (best, arg) = (q, a as u8);
@@ -786,7 +823,7 @@ impl Stages {
             let (lo, hi) = (i * self.wt_stride, (i + 1) * self.wt_stride);
             for (&j, &w) in self.wt_from[lo..hi].iter().zip(&self.wt_w[lo..hi]) {
                 let j = j as usize;
-                let d = w * delta;
+                let d = self.wt_table[usize::from(w)] * delta;
                 y[j] += d;
                 pending[j] += d.abs();
                 if pending[j] >= theta {
@@ -911,7 +948,7 @@ impl Operator for PolicyOperator<'_> {
         for i in 0..self.st.live {
             let row = 4 * i + usize::from(self.greedy[i]);
             // `solved[row] = 1 / (1 − γ T[s, a, s])` (policy solves run only for γ < 1).
-            let yi = (b[i] + self.st.moved(row, &t)) * self.st.solved[row];
+            let yi = (b[i] + self.st.moved(row, &t)) * self.st.k_table[usize::from(self.st.solved[row])];
             y[i] = yi;
             self.st.push_into(i, yi, &mut t);
         }
@@ -1201,7 +1238,10 @@ mod tests {
                 (&p.cells, &p.m_off, p.wt_stride, &p.rd_off, p.unit),
                 (&q.cells, &q.m_off, q.wt_stride, &q.rd_off, q.unit)
             );
-            assert_eq!((&p.base, &p.solved), (&q.base, &q.solved));
+            let k = |st: &Stages| {
+                st.solved.iter().map(|&c| st.k_table[usize::from(c)].to_bits()).collect::<Vec<_>>()
+            };
+            assert_eq!((&p.base, k(&p)), (&q.base, k(&q)));
             let sorted = |off: &[u32], cols: &[u32], vals: Option<&[f64]>, row: usize| {
                 let mut e: Vec<(u32, u64)> = (off[row]..off[row + 1])
                     .map(|k| (cols[k as usize], vals.map_or(0, |v| v[k as usize].to_bits())))
@@ -1223,10 +1263,13 @@ mod tests {
                 assert_eq!(entries(&p), entries(&q));
             }
             let wt_off: Vec<u32> = (0..=live).map(|i| (i * p.wt_stride) as u32).collect();
+            let weights =
+                |st: &Stages| st.wt_w.iter().map(|&c| st.wt_table[usize::from(c)]).collect::<Vec<_>>();
+            let (p_w, q_w) = (weights(&p), weights(&q));
             for i in 0..live {
                 assert_eq!(
-                    sorted(&wt_off, &p.wt_from, Some(&p.wt_w), i),
-                    sorted(&wt_off, &q.wt_from, Some(&q.wt_w), i)
+                    sorted(&wt_off, &p.wt_from, Some(&p_w), i),
+                    sorted(&wt_off, &q.wt_from, Some(&q_w), i)
                 );
                 assert_eq!(sorted(&p.rd_off, &p.readers, None, i), sorted(&q.rd_off, &q.readers, None, i));
             }
