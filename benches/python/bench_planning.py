@@ -3,12 +3,13 @@
 On the random maps ``GridMap.random(N, 0.8, 7)`` with wind 0.1, gamma = 0.99, tol = 1e-8
 (issue 10's setting), for deterministic moves + wind and slippery moves (success 1/3) + wind:
 
-* ``eirl.value_iteration`` (the default, ``order="auto"``: on deterministic moves Gauss-Seidel
-  passes in decreasing order of value through the model's two stages, revisiting only the states
-  whose inputs moved, and reported as passes and as sweeps' worth of backups; on slippery ones
-  alternating sweeps with policy solves);
-* the previous default (``order="alternating"``: alternating sweeps + a solve after each policy
-  change) and the solver before issue 10 (``solver="sweeps", order="state"``), in the same run;
+* ``eirl.value_iteration`` (the default, ``order="auto"``: Gauss-Seidel passes in decreasing
+  order of value through the model's two stages, block by block, then revisiting only the states
+  whose inputs moved, reported as passes and as sweeps' worth of backups; on slippery maps of at
+  most 4,096 states on the ice, alternating sweeps with policy solves);
+* alternating sweeps with a solve after each policy change (``order="alternating"``, the default
+  on slippery maps before) and the solver before issue 10 (``solver="sweeps", order="state"``),
+  in the same run;
 * the peer a user would write: Jacobi value iteration with ``scipy.sparse`` on the same CSR model
   (``GridWorld.transition_model()``, terminal values held at 0), when scipy is installed (it is
   not a dependency of eirl: ``pip install scipy`` into the bench's environment);

@@ -189,8 +189,9 @@ fn vi_options_from<'a>(solver: &str, order: &str, init: Option<&'a [f64]>) -> Py
 /// `ValueIterationResult` (values, Q, policy and the sweep counts). `state_reward` (one float
 /// per state, paid on entering it) replaces the world's schedule; `init` (one float per state)
 /// starts from those values instead of 0. `solver` (`"policy_iteration"`, the default, or
-/// `"sweeps"`) and `order` (`"auto"`, the default: `"value"` on a deterministic world and
-/// `"alternating"` on a slippery one; `"value"`, `"alternating"`, `"goal_distance"` or
+/// `"sweeps"`) and `order` (`"auto"`, the default: `"value"`, without policy solves on a slippery
+/// world, except `"alternating"` on a slippery map of at most 4,096 states on the ice; `"value"`,
+/// `"alternating"`, `"goal_distance"` or
 /// `"state"`, the solver before 0.2) choose how the fixed point is reached; every choice stops on the same rule.
 #[pyfunction]
 #[pyo3(signature = (
