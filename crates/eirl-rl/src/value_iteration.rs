@@ -464,7 +464,7 @@ impl Codebook {
             name: "dynamics",
             value: "more than 65,536 distinct transition weights".to_string(),
             why: "the value order holds at most 65,536 distinct move, wind and self-loop weights; use \
-                  order=\"alternating\"",
+                  the alternating order (SweepOrder::Alternating; order=\"alternating\" from Python)",
         })?;
         self.values.push(v);
         self.codes.insert(v.to_bits(), c);
@@ -1169,6 +1169,26 @@ fn value_ordered(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The codebook gives each distinct value one code and the table gives back its bits; the
+    /// 65,537th distinct value is a typed error, not a wrapped code.
+    #[test]
+    fn the_codebook_round_trips_and_refuses_more_than_u16_codes() {
+        let mut book = Codebook::starting_with(0.0);
+        assert_eq!(book.code(0.0).unwrap(), 0);
+        let third = 1.0 / 3.0;
+        let c = book.code(third).unwrap();
+        assert_eq!((book.code(third).unwrap(), book.values[usize::from(c)].to_bits()), (c, third.to_bits()));
+        // -0.0 is another value than 0.0 (other bits).
+        assert_ne!(book.code(-0.0).unwrap(), 0);
+        for k in book.values.len()..=usize::from(u16::MAX) {
+            book.code(k as f64 + 0.5).unwrap();
+        }
+        assert_eq!(book.values.len(), 65_536);
+        let err = book.code(1e9).unwrap_err();
+        assert!(matches!(err, Error::InvalidParameter { name: "dynamics", .. }), "{err}");
+        assert!(err.to_string().contains("65,536"), "{err}");
+    }
     use eirl_gridworld::{Dynamics, WorldParams};
 
     /// The matrix-free policy operator against `I − γ P_π` built from the flat model: its product,
