@@ -377,3 +377,34 @@ fn the_value_order_with_its_worklist_matches_the_state_order_on_larger_maps() {
         }
     }
 }
+
+/// On a slippery map larger than one block (4,096 states on the ice), the default order is the
+/// value order without policy solves; it reaches the state-order sweeps' fixed point, with the
+/// same greedy policy wherever the Q values are not near a tie.
+#[test]
+fn the_default_on_a_large_slippery_map_is_the_value_order_and_matches_the_state_order() {
+    let tol = 1e-9;
+    let w = GridWorld::new(
+        GridMap::random(96, 0.8, 3).unwrap(),
+        WorldParams { dynamics: Dynamics::slippery(1.0 / 3.0, 0.1), ..Default::default() },
+    )
+    .unwrap();
+    let live = (0..w.n_states()).filter(|&s| !w.map().is_terminal(s)).count();
+    assert!(live > 4096, "{live} live states: the map must span more than one block");
+    let p = ViParams { gamma: 0.99, tol, max_iter: 1_000_000 };
+    let state = ViOptions { order: SweepOrder::State, solver: ViSolver::Sweeps, init: None };
+    let reference = value_iteration_with(&w, Reward::Schedule, &p, &state).unwrap();
+    let vi = value_iteration(&w, Reward::Schedule, &p).unwrap();
+    // The value order's passes, no solves (the alternating sweeps would have solved).
+    assert_eq!((vi.policy_solves, vi.linear_iterations), (0, 0));
+    assert!(vi.backups < reference.backups, "{} backups against {}", vi.backups, reference.backups);
+    let worst = vi.values.iter().zip(&reference.values).map(|(a, b)| (a - b).abs()).fold(0.0f64, f64::max);
+    assert!(worst < 2.0 * tol * 0.99 / 0.01, "{worst:e}");
+    for s in 0..w.n_states() {
+        let q = &reference.q[4 * s..4 * s + 4];
+        let best = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if q.iter().filter(|&&x| x > best - 1e-6).count() == 1 {
+            assert_eq!(vi.policy[s], reference.policy[s], "state {s}");
+        }
+    }
+}
