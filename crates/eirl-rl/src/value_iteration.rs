@@ -457,6 +457,10 @@ impl Codebook {
 
     /// The code of `v`, added if new; more than 65,536 distinct values is an error.
     fn code(&mut self, v: f64) -> Result<u16> {
+        // The first few values by a scan (a grid world has a handful), the rest by the map.
+        if let Some(c) = self.values.iter().take(16).position(|&u| u.to_bits() == v.to_bits()) {
+            return Ok(c as u16);
+        }
         if let Some(&c) = self.codes.get(&v.to_bits()) {
             return Ok(c);
         }
@@ -597,26 +601,9 @@ impl Stages {
     /// `idx[k]` (a permutation of `0..live`; the terminal cells keep their positions). Rows are
     /// copied and their columns renumbered; nothing is recomputed. Each old array is freed once
     /// its copy is made, so the peak is the stages plus their largest array, not two copies.
-    fn permuted(self, idx: &[u32]) -> Result<Self> {
-        let Self {
-            cells,
-            live,
-            m_off,
-            m_col,
-            m_p,
-            m_table,
-            wt_stride,
-            wt_from,
-            wt_w,
-            wt_table,
-            rd_off,
-            readers,
-            base,
-            solved,
-            k_table,
-            unit,
-        } = self;
-        let n = cells.len();
+    fn permuted(mut self, idx: &[u32]) -> Result<Self> {
+        use std::mem::take;
+        let (live, n) = (self.live, self.cells.len());
         let mut inv = limits::try_vec::<u32>(STAGES, n)?;
         inv.resize(n, 0);
         for (k, &old) in idx.iter().enumerate() {
@@ -636,46 +623,28 @@ impl Stages {
             new.extend_from_slice(&old[per * idx.len()..]);
             Ok(new)
         }
-        let cells = gather(cells, idx, 1, |c| c)?;
-        let base = gather(base, idx, 1, |b| b)?;
-        let solved = gather(solved, idx, 4, |k| k)?;
-        let (m_off, m_col, m_p) = if unit {
-            (m_off, gather(m_col, idx, 4, |j| inv[j as usize])?, m_p)
+        self.cells = gather(take(&mut self.cells), idx, 1, |c| c)?;
+        self.base = gather(take(&mut self.base), idx, 1, |b| b)?;
+        self.solved = gather(take(&mut self.solved), idx, 4, |k| k)?;
+        if self.unit {
+            self.m_col = gather(take(&mut self.m_col), idx, 4, |j| inv[j as usize])?;
         } else {
-            let (new_off, new_col) = permute_rows(idx, &inv, 4, &m_off, &m_col)?;
-            drop(m_col);
-            let mut new_p = limits::try_vec::<u16>(STAGES, m_p.len())?;
+            let (m_off, m_col) = permute_rows(idx, &inv, 4, &self.m_off, &take(&mut self.m_col))?;
+            let mut m_p = limits::try_vec::<u16>(STAGES, self.m_p.len())?;
             for &o in idx {
-                let (lo, hi) = (m_off[4 * o as usize] as usize, m_off[4 * (o as usize + 1)] as usize);
-                new_p.extend_from_slice(&m_p[lo..hi]);
+                let (lo, hi) =
+                    (self.m_off[4 * o as usize] as usize, self.m_off[4 * (o as usize + 1)] as usize);
+                m_p.extend_from_slice(&self.m_p[lo..hi]);
             }
-            (new_off, new_col, new_p)
-        };
-        let wt_from = gather(wt_from, idx, wt_stride, |j| inv[j as usize])?;
-        let wt_w = gather(wt_w, idx, wt_stride, |w| w)?;
-        let (rd_off, readers) = if rd_off.is_empty() {
-            (rd_off, readers)
-        } else {
-            permute_rows(idx, &inv, 1, &rd_off, &readers)?
-        };
-        Ok(Self {
-            cells,
-            live,
-            m_off,
-            m_col,
-            m_p,
-            m_table,
-            wt_stride,
-            wt_from,
-            wt_w,
-            wt_table,
-            rd_off,
-            readers,
-            base,
-            solved,
-            k_table,
-            unit,
-        })
+            (self.m_off, self.m_col, self.m_p) = (m_off, m_col, m_p);
+        }
+        let stride = self.wt_stride;
+        self.wt_from = gather(take(&mut self.wt_from), idx, stride, |j| inv[j as usize])?;
+        self.wt_w = gather(take(&mut self.wt_w), idx, stride, |w| w)?;
+        if !self.rd_off.is_empty() {
+            (self.rd_off, self.readers) = permute_rows(idx, &inv, 1, &self.rd_off, &take(&mut self.readers))?;
+        }
+        Ok(self)
     }
 
     /// Builds the move stage's readers (for the worklist) if they are not built yet.
