@@ -81,9 +81,15 @@ pub use mcap_io::{
     from_mcap_bytes, read_mcap, read_session_mcap, session_from_mcap_bytes, session_to_mcap_bytes,
     to_mcap_bytes, write_mcap, write_session_mcap,
 };
-pub use mce::{MCE_MAX_WEIGHT, MceIterate, MceParams, MceReport, MceStatus, mce_irl};
+pub use mce::{
+    MCE_MAX_WEIGHT, MceIterate, MceMap, MceParams, MceReport, MceStatus, PooledMceReport, mce_irl,
+    mce_irl_pooled, mce_pooled_hessian,
+};
 pub use mixture::{Mixture, nearest_mixture};
-pub use operators::{OperatorModel, OperatorReward, ProtocolParams, simulate_operators};
+pub use operators::{
+    OperatorModel, OperatorReward, ProtocolParams, boltzmann_policy, simulate_operators, simulate_policy,
+    soft_policy,
+};
 pub use planner::{ExpertGuide, eirl_plan, expert_policy, guided_q_learning};
 pub use reward_metrics::{epic, evd, policy_value};
 pub use transfer::{Horizon, expand_map_spec, load_map_spec};

@@ -350,3 +350,199 @@ pub fn mce_irl(
         total_time: start.elapsed().as_secs_f64(),
     })
 }
+
+/// One map of [`mce_irl_pooled`]: its world, features (the same `k` on every map), the
+/// demonstrations made on it, and its weight in the pooled objective.
+#[derive(Debug, Clone, Copy)]
+pub struct MceMap<'a> {
+    /// The world the demonstrations were made in.
+    pub world: &'a GridWorld,
+    /// Its state features.
+    pub features: &'a Features,
+    /// The demonstrations on it.
+    pub demos: &'a Demonstrations,
+    /// Its weight `ω_m > 0` (e.g. its share of the trajectories).
+    pub weight: f64,
+}
+
+/// The result of [`mce_irl_pooled`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct PooledMceReport {
+    /// The learned weights.
+    pub w: Vec<f64>,
+    /// How the run ended.
+    pub status: MceStatus,
+    /// L-BFGS iterations.
+    pub iterations: usize,
+    /// `‖∇L‖₂` at the end.
+    pub grad_norm: f64,
+    /// The pooled objective `L(w) = Σ_m ω_m L_m(w)` at the end.
+    pub objective: f64,
+    /// Objective evaluations made.
+    pub evaluations: usize,
+}
+
+/// The pooled MCE objective `f(w) = −Σ_m ω_m L_m(w) + (λ/2)‖w‖²` and its gradient; each map's
+/// soft values are warm-started from `warm` (the previous call's) when discounted.
+fn pooled_objective(
+    maps: &[MceMap<'_>],
+    targets: &[(Vec<f64>, Vec<f64>)],
+    params: &MceParams,
+    w: &[f64],
+    warm: &mut [Option<Vec<f64>>],
+) -> Result<(f64, Vec<f64>)> {
+    eirl_gridworld::limits::check_interrupt()?;
+    let soft_params = params.soft_params();
+    let mut f = 0.5 * params.l2 * dot(w, w);
+    let mut g: Vec<f64> = w.iter().map(|x| params.l2 * x).collect();
+    for ((m, (mu_e, target)), warm) in maps.iter().zip(targets).zip(warm.iter_mut()) {
+        let r = m.features.state_reward(w)?;
+        let soft = soft_value_iteration_from(m.world, &r, &soft_params, warm.as_deref())?;
+        let occupancy = state_occupancy(m.world, &soft.policy, params.gamma, params.horizon)?;
+        let mu = m.features.weighted_sum(&occupancy);
+        let v0 = soft.values_at(0)[m.world.map().start()];
+        if params.horizon.is_none() {
+            *warm = Some(soft.values);
+        }
+        f -= m.weight * (dot(w, target) - params.gamma * v0);
+        g.iter_mut().zip(mu.iter().zip(mu_e)).for_each(|(g, (a, b))| *g += m.weight * (a - b));
+    }
+    if !f.is_finite() || g.iter().any(|x| !x.is_finite()) {
+        return Err(Error::Diverged {
+            iteration: 0,
+            why: format!("the pooled objective or its gradient is not finite (objective {f})"),
+        });
+    }
+    Ok((f, g))
+}
+
+/// Checks the pooled maps and returns each map's `(μ_E, μ_E − φ(s₀))`.
+fn pooled_targets(maps: &[MceMap<'_>], params: &MceParams) -> Result<Vec<(Vec<f64>, Vec<f64>)>> {
+    params.check()?;
+    let Some(first) = maps.first() else {
+        return Err(Error::InvalidParameter {
+            name: "maps",
+            value: "[]".into(),
+            why: "at least one map is needed",
+        });
+    };
+    let k = first.features.k();
+    maps.iter()
+        .map(|m| {
+            m.features.check_map(m.world.map())?;
+            if m.features.k() != k {
+                return Err(Error::BadFeatures {
+                    what: "pooled features",
+                    why: format!("{} features on one map, {k} on another", m.features.k()),
+                });
+            }
+            if !(m.weight > 0.0 && m.weight.is_finite()) {
+                return Err(Error::InvalidParameter {
+                    name: "weight",
+                    value: m.weight.to_string(),
+                    why: "each map's weight must be positive and finite",
+                });
+            }
+            m.demos.validate(m.world)?;
+            if let Some(h) = params.horizon
+                && let Some((i, t)) = m.demos.trajectories.iter().enumerate().find(|(_, t)| t.steps.len() > h)
+            {
+                return Err(Error::InvalidTrajectory {
+                    trajectory: i,
+                    step: h,
+                    why: format!("it has {} steps, more than the horizon {h}", t.steps.len()),
+                });
+            }
+            let mu_e =
+                m.features.weighted_sum(&empirical_occupancy(m.demos, m.world.n_states(), params.gamma));
+            let phi0 = m.features.row(m.world.map().start());
+            let target = mu_e.iter().zip(phi0).map(|(a, b)| a - b).collect();
+            Ok((mu_e, target))
+        })
+        .collect()
+}
+
+/// Maximum-causal-entropy IRL of one `w` from demonstrations on several maps: the weighted sum
+/// of the maps' objectives (each as in [`mce_irl`]) is maximised by the same L-BFGS. With one map
+/// of weight 1 it reaches the same optimum as [`mce_irl`].
+///
+/// # Errors
+/// As [`mce_irl`]; [`Error::InvalidParameter`] for no map or a weight that is not positive and
+/// finite; [`Error::BadFeatures`] when the maps' `k` differ.
+///
+/// # Examples
+/// ```
+/// use eirl_gridworld::{GridMap, GridWorld};
+/// use eirl_irl::{Demonstrations, Features, MceMap, MceParams, mce_irl, mce_irl_pooled};
+/// let world = GridWorld::deterministic(GridMap::builtin("4x4").unwrap()).unwrap();
+/// let demos = Demonstrations::from_actions(&world, &["RRDDDR", "DDRRDR"]).unwrap();
+/// let phi = Features::default_for(world.map());
+/// let params = MceParams { l2: 0.01, ..MceParams::default() };
+/// let one = mce_irl(&world, &phi, &demos, &params).unwrap();
+/// let pooled = mce_irl_pooled(&[MceMap { world: &world, features: &phi, demos: &demos, weight: 1.0 }], &params).unwrap();
+/// assert!(one.w.iter().zip(&pooled.w).all(|(a, b)| (a - b).abs() < 1e-4));
+/// ```
+pub fn mce_irl_pooled(maps: &[MceMap<'_>], params: &MceParams) -> Result<PooledMceReport> {
+    let targets = pooled_targets(maps, params)?;
+    let k = maps[0].features.k();
+    let evaluations = std::cell::Cell::new(0usize);
+    let mut warm = vec![None; maps.len()];
+    let eval = |w: &[f64]| -> Result<Eval<()>> {
+        evaluations.set(evaluations.get() + 1);
+        if let Some(j) = w.iter().position(|x| x.is_nan() || x.abs() > MCE_MAX_WEIGHT) {
+            return Err(Error::Diverged {
+                iteration: evaluations.get(),
+                why: format!("weight {j} reached {:e} (add L2 regularisation)", w[j]),
+            });
+        }
+        let (f, g) = pooled_objective(maps, &targets, params, w, &mut warm)?;
+        Ok(Eval { f, g, extra: () })
+    };
+    let result =
+        minimize(vec![0.0; k], params.memory, params.grad_tol, params.max_iter, eval, |_, _, _| Ok(()))?;
+    let status = match result.status {
+        LbfgsStatus::Converged => MceStatus::Converged,
+        LbfgsStatus::MaxIterations => MceStatus::MaxIterations,
+        LbfgsStatus::LineSearchFailed => MceStatus::LineSearchFailed,
+    };
+    Ok(PooledMceReport {
+        grad_norm: dot(&result.at.g, &result.at.g).sqrt(),
+        objective: -result.at.f,
+        w: result.x,
+        status,
+        iterations: result.iterations,
+        evaluations: evaluations.get(),
+    })
+}
+
+/// The Hessian of the pooled negative objective `−L` at `w`, by central differences of the
+/// exact gradient (step `h · max(1, |w_j|)`): the observed information of the MCE likelihood,
+/// for a Laplace interval.
+///
+/// # Errors
+/// As [`mce_irl_pooled`].
+pub fn mce_pooled_hessian(
+    maps: &[MceMap<'_>],
+    params: &MceParams,
+    w: &[f64],
+    h: f64,
+) -> Result<Vec<Vec<f64>>> {
+    let targets = pooled_targets(maps, params)?;
+    let k = w.len();
+    let mut warm = vec![None; maps.len()];
+    let mut hess = vec![vec![0.0; k]; k];
+    for j in 0..k {
+        let step = h * w[j].abs().max(1.0);
+        let mut wp = w.to_vec();
+        wp[j] += step;
+        let (_, gp) = pooled_objective(maps, &targets, params, &wp, &mut warm)?;
+        wp[j] -= 2.0 * step;
+        let (_, gm) = pooled_objective(maps, &targets, params, &wp, &mut warm)?;
+        for i in 0..k {
+            hess[i][j] = (gp[i] - gm[i]) / (2.0 * step);
+        }
+    }
+    let sym: Vec<Vec<f64>> =
+        (0..k).map(|i| (0..k).map(|j| 0.5 * (hess[i][j] + hess[j][i])).collect()).collect();
+    Ok(sym)
+}

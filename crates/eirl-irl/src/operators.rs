@@ -113,30 +113,44 @@ impl OperatorModel {
     /// As [`OperatorModel::check`]; errors of value iteration.
     pub fn policy(&self, world: &GridWorld) -> Result<Vec<f64>> {
         self.check()?;
-        let calm = world.with_dynamics(Dynamics { wind: 0.0, ..*world.dynamics() })?;
-        let r = self.reward.state_rewards(world.map());
-        let vi = value_iteration(
-            &calm,
-            Reward::PerState(&r),
-            &ViParams { gamma: self.gamma, ..Default::default() },
-        )?;
-        let mut probs = vec![0.0; vi.q.len()];
-        for (q, p) in vi.q.chunks_exact(4).zip(probs.chunks_exact_mut(4)) {
-            let best = q.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-            if self.temperature == 0.0 {
-                let a = q.iter().position(|&x| x == best).unwrap_or(0);
-                p[a] = 1.0;
-            } else {
-                let mut z = 0.0;
-                for (pa, &qa) in p.iter_mut().zip(q) {
-                    *pa = ((qa - best) / self.temperature).exp();
-                    z += *pa;
-                }
-                p.iter_mut().for_each(|x| *x /= z);
-            }
-        }
-        Ok(probs)
+        boltzmann_policy(world, &self.reward.state_rewards(world.map()), self.gamma, self.temperature)
     }
+}
+
+/// The Boltzmann policy `π(a|s) ∝ exp(Q(s, a)/τ)` (greedy, first best, at `τ = 0`) of the optimal
+/// `Q` of the state reward `reward` (paid on entering) at discount `gamma`, planned on `world`
+/// without wind; row-major `S × 4`. An operator with any preference over cells, not only the
+/// risk levels of [`OperatorReward`].
+///
+/// # Errors
+/// [`Error::InvalidParameter`] for a negative or non-finite `temperature`; errors of value
+/// iteration (a bad `gamma` or reward).
+pub fn boltzmann_policy(world: &GridWorld, reward: &[f64], gamma: f64, temperature: f64) -> Result<Vec<f64>> {
+    if !(temperature >= 0.0 && temperature.is_finite()) {
+        return Err(Error::InvalidParameter {
+            name: "temperature",
+            value: temperature.to_string(),
+            why: "the Boltzmann temperature must be finite and non-negative",
+        });
+    }
+    let calm = world.with_dynamics(Dynamics { wind: 0.0, ..*world.dynamics() })?;
+    let vi = value_iteration(&calm, Reward::PerState(reward), &ViParams { gamma, ..Default::default() })?;
+    let mut probs = vec![0.0; vi.q.len()];
+    for (q, p) in vi.q.chunks_exact(4).zip(probs.chunks_exact_mut(4)) {
+        let best = q.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        if temperature == 0.0 {
+            let a = q.iter().position(|&x| x == best).unwrap_or(0);
+            p[a] = 1.0;
+        } else {
+            let mut z = 0.0;
+            for (pa, &qa) in p.iter_mut().zip(q) {
+                *pa = ((qa - best) / temperature).exp();
+                z += *pa;
+            }
+            p.iter_mut().for_each(|x| *x /= z);
+        }
+    }
+    Ok(probs)
 }
 
 /// The trial protocol.
@@ -240,8 +254,51 @@ pub fn simulate_operators(
     params: &ProtocolParams,
 ) -> Result<Demonstrations> {
     params.check()?;
-    let policy = model.policy(world)?;
+    simulate_policy(world, &model.policy(world)?, channel, params)
+}
+
+/// The soft-optimal (maximum-causal-entropy) policy of the state reward `reward` at temperature
+/// `τ > 0` and discount `gamma < 1`: `π(a|s) = exp((Q_soft(s,a) − V_soft(s))/τ)` of the soft
+/// Bellman backup of `reward/τ`, planned without wind; row-major `S × 4`. Its entropy bonus is
+/// `τ·ln 4` per step at most, so `τ` must stay small against the step cost or it wanders.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] for `τ ≤ 0` or not finite; errors of the soft backup.
+pub fn soft_policy(world: &GridWorld, reward: &[f64], gamma: f64, temperature: f64) -> Result<Vec<f64>> {
+    if !(temperature > 0.0 && temperature.is_finite()) {
+        return Err(Error::InvalidParameter {
+            name: "temperature",
+            value: temperature.to_string(),
+            why: "a soft-optimal operator needs a positive, finite temperature",
+        });
+    }
+    let calm = world.with_dynamics(Dynamics { wind: 0.0, ..*world.dynamics() })?;
+    let scaled: Vec<f64> = reward.iter().map(|r| r / temperature).collect();
+    let params = eirl_rl::SoftViParams { gamma, horizon: None, tol: 1e-8, max_iter: 10_000_000 };
+    Ok(eirl_rl::soft_value_iteration(&calm, &scaled, &params)?.policy)
+}
+
+/// Runs the protocol with every operator following the stochastic `policy` (row-major `S × 4`,
+/// e.g. from [`boltzmann_policy`]); otherwise as [`simulate_operators`].
+///
+/// # Errors
+/// As [`ProtocolParams::check`]; [`Error::InvalidParameter`] for a policy of the wrong length;
+/// the channel's errors.
+pub fn simulate_policy(
+    world: &GridWorld,
+    policy: &[f64],
+    channel: &mut dyn CommandChannel,
+    params: &ProtocolParams,
+) -> Result<Demonstrations> {
+    params.check()?;
     let map = world.map();
+    if policy.len() != 4 * map.n_states() {
+        return Err(Error::InvalidParameter {
+            name: "policy",
+            value: format!("{} entries", policy.len()),
+            why: "a stochastic policy has 4 entries per state",
+        });
+    }
     let max_steps = params.max_steps.unwrap_or_else(|| world.max_steps());
     let mut trajectories = limits::try_vec("the trajectories", params.operators * params.trials)?;
     for op in 0..params.operators {

@@ -37,6 +37,7 @@
 
 mod spec;
 mod stats;
+pub mod tradeoff;
 
 pub use spec::{MAX_MAPS, MAX_SIDE, expand_map_spec, load_map_spec};
 pub use stats::{Interval, MethodSummary, Paired, SizeSummary, Summary, Target, WindSummary, summarize};
@@ -834,7 +835,7 @@ pub struct MapReport {
 /// The wind-free greedy path of a deterministic policy: until a terminal cell, the step limit,
 /// or the first repeated cell (a deterministic cycle never ends: its steps are reported as
 /// `cycle_steps`, the step limit its evaluation uses).
-fn greedy_path(world: &GridWorld, policy: &[u8], cycle_steps: usize) -> (Vec<usize>, usize) {
+pub(crate) fn greedy_path(world: &GridWorld, policy: &[u8], cycle_steps: usize) -> (Vec<usize>, usize) {
     let map = world.map();
     let mut seen = vec![false; map.n_states()];
     let mut s = map.start();
@@ -956,7 +957,7 @@ fn vi_policy(world: &GridWorld, r: &[f64], gamma: f64) -> Result<Vec<u8>> {
     Ok(value_iteration(world, Reward::PerState(r), &params)?.policy)
 }
 
-fn q_params(gamma: f64, episodes: usize, seed: u64) -> QParams {
+pub(crate) fn q_params(gamma: f64, episodes: usize, seed: u64) -> QParams {
     QParams {
         episodes,
         alpha: 0.1,
@@ -968,7 +969,7 @@ fn q_params(gamma: f64, episodes: usize, seed: u64) -> QParams {
 }
 
 /// All 24 orders of the four moves, `LDRU` letters.
-fn all_orders() -> Vec<[Action; 4]> {
+pub(crate) fn all_orders() -> Vec<[Action; 4]> {
     let mut out = Vec::with_capacity(24);
     let a = Action::ALL;
     for i in 0..4 {
