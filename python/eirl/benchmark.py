@@ -31,6 +31,7 @@ import numpy as np
 import eirl
 
 from . import _eirl, stages
+from . import tradeoff as _tradeoff
 
 #: The default held-out maps: 20 seeds at each of three sizes, none used to learn or to choose
 #: the planning rule (that was chosen on seeds 0-19, see ARCHITECTURE.md).
@@ -637,11 +638,35 @@ def add_parser(sub: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
+        "--protocol",
+        choices=("paper", "tradeoff"),
+        default="paper",
+        help="paper: the paper's operators on the 8x8 (default); tradeoff: operators who trade length for risk, "
+        "over source seeds and IRL methods (docs/transfer.md)",
+    )
+    p.add_argument(
         "--maps",
         nargs="+",
-        default=list(DEFAULT_MAPS),
+        default=None,
         help="target maps: random:N:P:SEED, random:N:P:FIRST-LAST, a built-in name or a map file",
     )
+    p.add_argument(
+        "--operator-risk",
+        type=_tradeoff.parse_risks,
+        default=None,
+        help="tradeoff: the operators' risk aversions per level (default 0,0.01,0.05,0.3,1, plus the near2 control)",
+    )
+    p.add_argument(
+        "--source-seeds", type=_tradeoff.parse_seeds, default=None, help="tradeoff: source seeds (default 0-9)"
+    )
+    p.add_argument(
+        "--methods",
+        type=lambda t: [m.strip() for m in t.split(",") if m.strip()],
+        default=None,
+        help="tradeoff: IRL methods, comma-separated (default max-margin,projection,mce)",
+    )
+    p.add_argument("--fixed-method", default=None, help="tradeoff: the method fixed in advance (default mce)")
+    p.add_argument("--no-paper", action="store_true", help="tradeoff: skip the paper-protocol row")
     p.add_argument(
         "--winds", type=stages.parse_winds, default=DEFAULT_WINDS, help="wind levels (default 0,0.1,0.2,0.3)"
     )
@@ -681,6 +706,15 @@ def run(args: argparse.Namespace) -> int:
     """``eirl transfer``: validates every option, runs, then writes the folder atomically."""
     from .demo import find_decoder
 
+    tradeoff_only = ("operator_risk", "source_seeds", "methods", "fixed_method")
+    if args.protocol == "tradeoff":
+        return _tradeoff.run(args)
+    given = [n for n in tradeoff_only if getattr(args, n) is not None] + (["no_paper"] if args.no_paper else [])
+    if given:
+        flags = ", ".join("--" + n.replace("_", "-") for n in given)
+        raise ValueError(f"{flags} belong to the trade-off protocol: add --protocol tradeoff")
+    if args.maps is None:
+        args.maps = list(DEFAULT_MAPS)
     for name in ("shaped_seeds", "episodes"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")

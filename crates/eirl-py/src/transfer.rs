@@ -71,10 +71,36 @@ fn transfer_summary(py: Python<'_>, maps: &str) -> PyResult<String> {
     to_json(&summary)
 }
 
+/// The trade-off benchmark (JSON of `TradeoffConfig` in, of `TradeoffResult` out), on
+/// `threads` threads (0: rayon's default); the same bytes for any thread count.
+#[pyfunction]
+#[pyo3(signature = (config, threads=0))]
+fn tradeoff_run(py: Python<'_>, config: &str, threads: usize) -> PyResult<String> {
+    let cfg: transfer::tradeoff::TradeoffConfig = from_json("trade-off settings", config)?;
+    let run = || transfer::tradeoff::run_tradeoff(&cfg);
+    let result = crate::interrupt::run(py, || match threads {
+        0 => run(),
+        n => match rayon::ThreadPoolBuilder::new().num_threads(n).build() {
+            Ok(pool) => pool.install(run),
+            Err(_) => run(),
+        },
+    })?
+    .map_err(irl_err)?;
+    to_json(&result)
+}
+
+/// The default trade-off settings (JSON of `TradeoffConfig::default()`).
+#[pyfunction]
+fn tradeoff_defaults() -> PyResult<String> {
+    to_json(&transfer::tradeoff::TradeoffConfig::default())
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(transfer_expand, m)?)?;
     m.add_function(wrap_pyfunction!(transfer_learn, m)?)?;
     m.add_function(wrap_pyfunction!(transfer_maps, m)?)?;
     m.add_function(wrap_pyfunction!(transfer_summary, m)?)?;
+    m.add_function(wrap_pyfunction!(tradeoff_run, m)?)?;
+    m.add_function(wrap_pyfunction!(tradeoff_defaults, m)?)?;
     Ok(())
 }

@@ -1,0 +1,219 @@
+"""The trade-off benchmark (``eirl transfer --protocol tradeoff``, docs/transfer.md).
+
+Operators who trade path length for risk demonstrate on random source maps; max-margin,
+projection and maximum-causal-entropy IRL each recover the trade-off; the learned reward is
+planned on held-out maps and scored by the operator's own regret, against A*, shaped planners,
+the sign-only reward and the best single hand-written guess, over source seeds. The science is
+``eirl_irl::transfer::tradeoff`` in Rust; this module holds the options, the report and the
+command line.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from . import _eirl, stages
+
+METHODS = ("max-margin", "projection", "mce")
+
+
+def defaults() -> dict[str, Any]:
+    """The default settings (``TradeoffConfig::default()``)."""
+    return json.loads(_eirl.tradeoff_defaults())
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``0-9`` or ``0,3,5`` (or a mix) as a list of seeds in [0, 2^64)."""
+    out: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        a, _, b = part.partition("-")
+        try:
+            lo, hi = int(a), int(b or a)
+        except ValueError:
+            raise ValueError(
+                f"--source-seeds {text!r}: write FIRST-LAST or a comma-separated list of whole numbers"
+            ) from None
+        if not (0 <= lo <= hi < 2**64):
+            raise ValueError(f"--source-seeds {part!r}: a range FIRST-LAST with 0 <= FIRST <= LAST < 2^64")
+        if hi - lo >= 10_000 or len(out) + hi - lo >= 10_000:
+            raise ValueError(f"--source-seeds {text!r}: at most 10,000 seeds")
+        out.extend(range(lo, hi + 1))
+    if not out:
+        raise ValueError("--source-seeds: give at least one seed")
+    return out
+
+
+def parse_risks(text: str) -> list[float]:
+    """``0,0.01,0.3,3`` as a list of risk aversions (each finite and >= 0)."""
+    try:
+        vals = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(
+            f"--operator-risk {text!r}: write a comma-separated list of numbers, e.g. 0,0.01,0.3,3"
+        ) from None
+    if not vals or any(not (0.0 <= v <= 1e6) for v in vals):
+        raise ValueError(f"--operator-risk {text!r}: each risk aversion must be a number in [0, 1e6]")
+    return vals
+
+
+def config(
+    *,
+    operator_risk: Sequence[float] | None = None,
+    temperature: float = 0.02,
+    misspecified: bool = True,
+    source_seeds: Sequence[int] | None = None,
+    methods: Sequence[str] | None = None,
+    fixed_method: str | None = None,
+    maps: Sequence[str] | None = None,
+    train_maps: Sequence[str] = (),
+    episodes: int | None = None,
+    paper_protocol: bool = True,
+    **overrides: Any,
+) -> dict[str, Any]:
+    """The settings of a run: the defaults with what is given replaced.
+
+    ``operator_risk`` lists the level-feature types (``ρ``); with ``misspecified`` the
+    near-hole control type (``near2``, ``ρ = 0.3``) is added.
+    """
+    cfg = defaults()
+    if operator_risk is not None:
+        ops = [
+            {"name": f"rho={r:g}", "risk_per_level": r, "temperature": temperature, "feature": "level"}
+            for r in operator_risk
+        ]
+        if misspecified:
+            ops.append({"name": "near2:rho=0.3", "risk_per_level": 0.3, "temperature": temperature, "feature": "near2"})
+        cfg["operators"] = ops
+    if source_seeds is not None:
+        cfg["source_seeds"] = list(source_seeds)
+    if methods is not None:
+        cfg["methods"] = list(methods)
+        if fixed_method is None and cfg["fixed_method"] not in cfg["methods"]:
+            cfg["fixed_method"] = cfg["methods"][0]
+    if fixed_method is not None:
+        cfg["fixed_method"] = fixed_method
+    if maps is not None:
+        cfg["maps"] = list(maps)
+    cfg["train_maps"] = list(train_maps)
+    if episodes is not None:
+        cfg["episodes"] = episodes
+    cfg["paper_protocol"] = paper_protocol
+    cfg.update(overrides)
+    return cfg
+
+
+def run_benchmark(cfg: dict[str, Any], jobs: int = 0) -> dict[str, Any]:
+    """Runs the benchmark on ``cfg`` (see :func:`config`) and returns ``results.json``'s content."""
+    return json.loads(_eirl.tradeoff_run(json.dumps(cfg), jobs))
+
+
+def _f(x: float | None, digits: int = 3) -> str:
+    return "n/a" if x is None else f"{x:.{digits}f}"
+
+
+def _spread(s: dict[str, Any]) -> str:
+    iv = s["interval"]
+    if s["median"] is None:
+        return "n/a"
+    return f"{s['median']:.3f} (mean {iv['mean']:.3f}, 95 % [{iv['lo']:.3f}, {iv['hi']:.3f}], n {iv['n']})"
+
+
+def claims(res: dict[str, Any]) -> list[str]:
+    """The headline in a few lines, from the run's own numbers."""
+    s = res["summary"]
+    fixed = res["settings"]["fixed_method"]
+    g, worst = s["best_guess"]
+    lines = [f"best single guess: rho_g = {g:.4g}, its worst regret over the types with rho > 0: {worst:.3f}"]
+    for r in s["runs"]:
+        if r["method"] == fixed:
+            lines.append(
+                f"{fixed} {r['operator']}: regret {_spread(r['regret'])}; rho_hat median {_f(r['rho_hat']['median'], 4)}"
+            )
+    for t in s["targets"]:
+        lines.append(f"target {t['name']}: {'met' if t['met'] else 'MISSED'} ({_f(t['value'])}): {t['rule']}")
+    if res["paper"]:
+        reached = [p["reached_goal"] for p in res["paper"]]
+        lines.append(
+            f"paper protocol over {len(reached)} seeds: goal reached on {min(reached):.0%}-{max(reached):.0%} of the maps "
+            "(it identifies the sign of the risk preference only)"
+        )
+    return lines
+
+
+def report_md(res: dict[str, Any]) -> str:
+    """``report.md``: the tables of the run."""
+    s = res["summary"]
+    out = [
+        "# EIRL trade-off benchmark",
+        "",
+        "Regret under each operator's own utility (0: its own choice, 1: as bad as A*).",
+        "",
+    ]
+    out += [
+        "| operator | method | regret (median over seeds) | max EPIC (worst seed) | rho_hat | failed seeds |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in s["runs"]:
+        out.append(
+            f"| {r['operator']} | {r['method']} | {_spread(r['regret'])} | {_f(r['epic_max']['max'])} | "
+            f"{_f(r['rho_hat']['median'], 4)} [{_f(r['rho_hat']['min'], 4)}, {_f(r['rho_hat']['max'], 4)}] | {len(r['failed_seeds'])} |"
+        )
+    out += ["", "| baseline | operator | mean regret over maps | reached |", "|---|---|---|---|"]
+    for b in s["baselines"]:
+        out.append(
+            f"| {b['baseline']} | {b['operator']} | {_f(b['regret']['interval']['mean'])} | {b['reached_goal']:.0%} |"
+        )
+    out += ["", "## Targets", ""] + [
+        f"- **{t['name']}**: {'met' if t['met'] else 'missed'} ({_f(t['value'])}): {t['rule']}" for t in s["targets"]
+    ]
+    if res["paper"]:
+        out += ["", "## The paper's protocol", "", "| seed | reached | mean regret (rho = 0.5) |", "|---|---|---|"]
+        out += [f"| {p['seed']} | {p['reached_goal']:.0%} | {_f(p['mean_regret'])} |" for p in res["paper"]]
+    return "\n".join(out) + "\n"
+
+
+def run(args: Any) -> int:
+    """``eirl transfer --protocol tradeoff``."""
+    if args.episodes < 1 or args.episodes >= 2**63:
+        raise ValueError(f"--episodes must be in 1..2**63-1, got {args.episodes}")
+    if not 0 <= args.jobs < 2**16:
+        raise ValueError(f"--jobs must be in 0..65535 (0: all cores), got {args.jobs}")
+    for m in args.methods:
+        if m not in METHODS:
+            raise ValueError(f"--methods: unknown method {m!r}; use {', '.join(METHODS)}")
+    cfg = config(
+        operator_risk=args.operator_risk,
+        source_seeds=args.source_seeds,
+        methods=args.methods,
+        fixed_method=args.fixed_method,
+        maps=args.maps,
+        train_maps=args.train_maps,
+        episodes=args.episodes,
+        paper_protocol=not args.no_paper,
+    )
+    stages.check_out_dir(args.out, args.force)
+    if not args.quiet:
+        n = len(cfg["operators"]) * len(cfg["source_seeds"]) * len(cfg["methods"])
+        print(
+            f"trade-off benchmark: {n} runs (operators x seeds x methods) ...",
+            flush=True,
+            file=__import__("sys").stderr,
+        )
+    start = time.perf_counter()
+    res = run_benchmark(cfg, args.jobs)
+    elapsed = time.perf_counter() - start
+    with stages.atomic_dir(args.out, args.force) as tmp:
+        stages.write_atomic(Path(tmp) / "results.json", json.dumps(res, indent=1, sort_keys=True) + "\n")
+        stages.write_atomic(Path(tmp) / "timings.json", json.dumps({"total_s": elapsed}) + "\n")
+        stages.write_atomic(Path(tmp) / "report.md", report_md(res))
+    for line in claims(res):
+        print(line)
+    print(f"wrote {args.out}/ (report.md, results.json) in {elapsed:.1f} s")
+    return 0
