@@ -72,14 +72,14 @@ def test_irl_plan_evaluate_chain(files: dict[str, Path], capsys: pytest.CaptureF
             "--weights",
             str(tmp / "irl" / "weights.json"),
             "--out",
-            str(tmp / "policy.json"),
+            str(tmp / "planned.json"),  # not the fixture's own policy.json (never replaced)
             "--episodes",
             "30000",
         ],
         capsys,
     )
     assert rc == 0, err
-    plan = json.loads((tmp / "policy.json").read_text())
+    plan = json.loads((tmp / "planned.json").read_text())
     assert plan["reached_goal"] and plan["steps"] == 14 and plan["risk"] == 4
     assert "risk 4" in out
 
@@ -103,7 +103,8 @@ def test_irl_plan_evaluate_chain(files: dict[str, Path], capsys: pytest.CaptureF
     assert json.loads((tmp / "guided.json").read_text())["risk"] == 4
 
     rc, out, err = cli(
-        ["evaluate", "--policy", str(tmp / "policy.json"), "--rollouts", "2000", "--json", str(tmp / "ev.json")], capsys
+        ["evaluate", "--policy", str(tmp / "planned.json"), "--rollouts", "2000", "--json", str(tmp / "ev.json")],
+        capsys,
     )
     assert rc == 0, err
     ev = json.loads((tmp / "ev.json").read_text())

@@ -45,10 +45,11 @@ def test_bonn_downloads_verifies_and_then_reuses(archives: dict[str, str], tmp_p
 
     root = datasets.bonn(tmp_path / "bonn", urls=archives, downloader=counting, progress=False)
     assert root == tmp_path / "bonn" and len(calls) == 5
-    assert sorted(p.name for p in root.iterdir()) == ["F", "N", "O", "S", "Z"]
+    assert sorted(p.name for p in root.iterdir()) == [datasets.DOWNLOADED, "F", "N", "O", "S", "Z"]
+    assert len(datasets._downloaded(root)) == 500  # the registry of what it placed
     assert datasets.verify_bonn(root) == []
     assert datasets.bonn(root, urls=archives, downloader=counting) == root and len(calls) == 5  # no download
-    # One file damaged: only its set is fetched again.
+    # One file it downloaded, damaged: only its set is fetched again, and the file replaced.
     damaged = datasets._find(root, "N/N007.txt")
     assert damaged is not None
     damaged.write_text("0\n")
@@ -96,3 +97,31 @@ def test_fetch_bonn_command_prints_the_verified_folder(archives: dict[str, str],
     )
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "file" in r.stderr
+
+
+def test_a_download_never_replaces_the_users_own_recordings(tmp_path: Path) -> None:
+    """A folder of the user's own recordings in the Bonn layout: refused before any download,
+    the user's file untouched, nothing added."""
+    root = tmp_path / "mine"
+    (root / "Z").mkdir(parents=True)
+    mine = root / "Z" / "Z001.txt"
+    mine.write_text("1\n2\n3\n")
+    before = mine.stat().st_mtime_ns
+    absent = {f: (tmp_path / "absent.zip").as_uri() for f in "ZONFS"}
+    with pytest.raises(datasets.DatasetError, match="will not replace"):
+        datasets.bonn(root, urls=absent, progress=False)
+    assert mine.read_text() == "1\n2\n3\n" and mine.stat().st_mtime_ns == before
+    assert sorted(p.relative_to(root).as_posix() for p in root.rglob("*")) == ["Z", "Z/Z001.txt"]
+
+
+@pytest.mark.parametrize("sub", ["bonn", "a/b/bonn"])
+def test_a_failed_download_removes_only_the_folders_it_created(tmp_path: Path, sub: str) -> None:
+    absent = {f: (tmp_path / "absent.zip").as_uri() for f in "ZONFS"}
+    (tmp_path / "keep").mkdir()
+    with pytest.raises(datasets.DatasetError, match="no such file"):
+        datasets.bonn(tmp_path / sub, urls=absent, progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep"]
+    # An existing (empty) folder of the user's is kept.
+    with pytest.raises(datasets.DatasetError):
+        datasets.bonn(tmp_path / "keep", urls=absent, progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep"] and list((tmp_path / "keep").iterdir()) == []

@@ -111,7 +111,8 @@ def test_pty_session_reaches_the_goal_and_saves_it(tmp_path: Path) -> None:
     assert eirl.path_risk(world.map, path) == 4.0  # the safe path, not A*'s (risk 18)
     meta = demos.metadata(0)
     assert (meta["operator"], meta["trial"], meta["wind"], meta["wind_pushed"]) == ("ana", 0, 0.0, False)
-    assert not any(p.name != "demos.mcap" for p in tmp_path.iterdir()), "only the MCAP file is written"
+    written = {p.name for p in tmp_path.iterdir()} - {".eirl-outputs"}  # its registry (eirl.outputs)
+    assert written == {"demos.mcap"}, "only the MCAP file is written"
 
 
 @needs_demonstrations

@@ -104,7 +104,7 @@ def test_replay_drives_the_agent_and_saves_eeg_decisions_and_trials(tmp_path: Pa
             last = message.log_time
     assert counts["/eirl/eeg"] == x.size and counts["/eirl/decision"] == len(ends)
     assert {"/eirl/episode", "/eirl/step"} <= set(counts) or s["trials"] == 0
-    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix != ".npy") == ["session.mcap"]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix != ".npy") == [".eirl-outputs", "session.mcap"]
 
 
 def test_replay_api_chunks_and_real_time(recording: Path) -> None:

@@ -7,8 +7,8 @@ errors raised by EIRL become a one-line message and a non-zero exit, never a tra
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from typing import NoReturn
 
@@ -28,11 +28,11 @@ def _registrars() -> list[Registrar]:
         benchmark.add_parser,
         datasets.add_parser,
     ]
-    # The decoder trainer needs the `train` extra (torch), imported only when it runs.
-    if importlib.util.find_spec("torch") is not None:
-        from .train import cli as train_cli
+    # The decoder trainer needs the `train` extra (torch), imported only when it runs: its
+    # options are always there, and without the extra it says which one to install.
+    from .train import cli as train_cli
 
-        found.append(train_cli.add_parser)
+    found.append(train_cli.add_parser)
     return found
 
 
@@ -59,18 +59,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(e: BaseException) -> str:
+    """An error's message on one line (a message spanning lines is joined with "; ")."""
+    text = str(e) or type(e).__name__
+    return "; ".join(part.strip() for part in text.splitlines() if part.strip())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Runs the tool; returns the exit status (0 on success)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)  # as typed, for a record of the run
+    from . import outputs
+
     try:
-        status = args.func(args)
-    except EirlError as e:
-        print(f"eirl {args.command}: error: {e}", file=sys.stderr)
-        return 2
-    except (OSError, ValueError, ImportError, MemoryError, OverflowError) as e:
-        print(f"eirl {args.command}: error: {e}", file=sys.stderr)
+        # numpy's RuntimeWarnings (overflow, invalid value) would add lines to a one-line
+        # error: the commands check their numbers themselves.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            outputs.preflight(args)  # the output policy, before any work (eirl.outputs)
+            status = args.func(args)
+    except (EirlError, OSError, ValueError, ImportError, MemoryError, OverflowError) as e:
+        print(f"eirl {args.command}: error: {_one_line(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"eirl {args.command}: interrupted", file=sys.stderr)

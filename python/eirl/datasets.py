@@ -17,6 +17,7 @@ download.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import tempfile
@@ -25,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from . import eeg
+from .outputs import TMP_PREFIX, _make_parents, add_output, remove_created, write_atomic
 
 #: Where each set's archive is published (the University of Bonn's download page,
 #: https://www.ukbonn.de/epileptologie/arbeitsgruppen/ag-lehnertz-neurophysik/downloads/).
@@ -115,12 +117,49 @@ def bonn(
         return root
     urls = dict(BONN_ARCHIVES, **(urls or {}))
     manifest = _manifest()
-    root.mkdir(parents=True, exist_ok=True)
+    # Never over a file it did not fetch: a recording there that differs from the published one
+    # and that no earlier download of eirl's placed (its registry, DOWNLOADED) is the user's;
+    # refused before any download.
+    fetched = _downloaded(root)
+    for name in bad:
+        for p in (root / name, root / Path(name).with_suffix(".TXT"), root / Path(name).with_suffix(".txt")):
+            rel = p.relative_to(root).as_posix()
+            if (p.exists() or p.is_symlink()) and not (rel in fetched and p.is_file() and not p.is_symlink()):
+                raise DatasetError(
+                    f"{p} exists and is not the published Bonn recording: eirl will not replace a file it "
+                    "did not download; move it away or give another --path"
+                )
+    if root.exists() and not root.is_dir():
+        raise DatasetError(f"{root} exists and is not a folder: give another --path")
+    made = _make_parents(root)
+    try:
+        _fetch(root, urls, manifest, bad, progress, downloader, pooch, made)
+    except BaseException:
+        remove_created(made)
+        raise
+    bad = verify_bonn(root)
+    if bad:
+        raise DatasetError(f"{len(bad)} Bonn recordings under {root} are missing or corrupt, e.g. {bad[0]}")
+    return root
+
+
+def _fetch(
+    root: Path,
+    urls: dict[str, str],
+    manifest: dict[str, str],
+    bad: list[str],
+    progress: bool,
+    downloader: Callable[..., Any] | None,
+    pooch: Any,
+    made: list[Path],
+) -> None:
+    """Downloads, checks and moves into ``root`` each set with a recording in ``bad``; adds the
+    set folders it creates to ``made`` (deepest first)."""
     for folder, url in urls.items():
         wanted = [n for n in manifest if n.startswith(folder + "/")]
         if not any(n.startswith(folder + "/") for n in bad):
             continue
-        with tempfile.TemporaryDirectory(dir=root, prefix=f".{folder}-") as tmp:
+        with tempfile.TemporaryDirectory(dir=root, prefix=f"{TMP_PREFIX}{folder}-") as tmp:
             get = downloader or (
                 _file_downloader if url.startswith("file:") else pooch.HTTPDownloader(progressbar=progress)
             )
@@ -143,14 +182,60 @@ def bonn(
                         f"{Path(name).name} from {url} does not match its checksum: the archive differs from "
                         "the published dataset (a changed or corrupt download); try again or use a mirror"
                     )
-                staged.append((src, root / name))
-            (root / folder).mkdir(exist_ok=True)
+                if name in bad:  # the verified ones stay as they are
+                    staged.append((src, root / name))
+            for d in _make_parents(root / folder):
+                made.insert(0, d)
             for src, dst in staged:
-                os.replace(src, dst)
-    bad = verify_bonn(root)
-    if bad:
-        raise DatasetError(f"{len(bad)} Bonn recordings under {root} are missing or corrupt, e.g. {bad[0]}")
-    return root
+                _place(src, dst, root)
+
+
+#: The registry of the recordings :func:`bonn` placed in a folder (JSON: ``{"written_by": "eirl",
+#: "files": [...]}``); only those are ever replaced (when damaged).
+DOWNLOADED = ".eirl-download"
+
+
+def _downloaded(root: Path) -> set[str]:
+    """The files an earlier :func:`bonn` placed under ``root`` (by its registry)."""
+    try:
+        data = json.loads((root / DOWNLOADED).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return set()
+    if not isinstance(data, dict) or data.get("written_by") != "eirl" or not isinstance(data.get("files"), list):
+        return set()
+    return {f for f in data["files"] if isinstance(f, str)}
+
+
+def _record_downloaded(root: Path, names: set[str]) -> None:
+    """Adds ``names`` to the registry of ``root`` (written whole; a user's file of that name is
+    never replaced)."""
+    reg = root / DOWNLOADED
+    if reg.exists() and not _downloaded(root):
+        return
+    write_atomic(reg, json.dumps({"written_by": "eirl", "files": sorted(_downloaded(root) | names)}) + "\n")
+
+
+def _place(src: Path, dst: Path, root: Path) -> None:
+    """Moves the downloaded ``src`` to ``dst``, recorded in ``root``'s registry first. Never over a
+    file it did not download: a file there that is not in the registry (appeared meanwhile) is
+    refused; one that is (a damaged earlier download) is replaced."""
+    rel = dst.relative_to(root).as_posix()
+    if dst.exists() or dst.is_symlink():
+        if rel not in _downloaded(root) or dst.is_symlink():
+            raise DatasetError(f"{dst} appeared during the download: eirl will not replace it")
+        os.replace(src, dst)
+        return
+    _record_downloaded(root, {rel})
+    try:
+        os.link(src, dst)  # fails if dst appeared meanwhile: never over it
+        return
+    except FileExistsError:
+        raise DatasetError(f"{dst} appeared during the download: eirl will not replace it") from None
+    except OSError:
+        pass  # a filesystem without hard links
+    if dst.exists() or dst.is_symlink():
+        raise DatasetError(f"{dst} appeared during the download: eirl will not replace it")
+    os.replace(src, dst)
 
 
 def add_parser(sub: Any) -> None:
@@ -162,7 +247,7 @@ def add_parser(sub: Any) -> None:
         "Bonn, checks every recording against the checksums shipped with eirl and prints the folder, for "
         "--data, --bonn or EIRL_BONN_DIR. A folder that already holds the verified files is not downloaded again.",
     )
-    p.add_argument("--path", type=Path, help="where to put it (default: $EIRL_BONN_DIR, else pooch's cache for eirl)")
+    add_output(p, "--path", "download", help="where to put it (default: $EIRL_BONN_DIR, else pooch's cache for eirl)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
 

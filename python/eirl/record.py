@@ -30,7 +30,7 @@ import numpy as np
 
 import eirl
 
-from . import eeg
+from . import eeg, outputs
 
 #: Action numbers (as in Gymnasium's FrozenLake).
 LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
@@ -242,12 +242,14 @@ class Session:
 
 
 def save(
-    trials: list[tuple[dict[str, Any], list[dict[str, Any]]]], world: eirl.GridWorld, out: Path
+    trials: list[tuple[dict[str, Any], list[dict[str, Any]]]], world: eirl.GridWorld, out: Path, force: bool = False
 ) -> eirl.Demonstrations:
     """Checks the trials against ``world`` (:meth:`eirl.Demonstrations.from_steps`) and writes them
-    to ``out`` atomically with :meth:`eirl.Demonstrations.save`; returns the demonstration set."""
+    to ``out`` with :meth:`eirl.Demonstrations.save`, by the output policy
+    (:func:`eirl.outputs.atomic_file`); returns the demonstration set."""
     demos = eirl.Demonstrations.from_steps(world, trials)
-    demos.save(out)
+    with outputs.atomic_file(out, force) as tmp:
+        demos.save(tmp)
     return demos
 
 
@@ -265,7 +267,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--map", default="8x8", help="8x8, 4x4, a file of S F H G rows, or random:SIZE:P:SEED")
     p.add_argument("--wind", type=float, default=0.0, help="wind probability per step (default 0)")
     p.add_argument("--seed", type=int, default=0, help="seed of trial 0; trial i uses seed + i (default 0)")
-    p.add_argument("--out", type=Path, default=Path("demos.mcap"), help="MCAP file to write (default demos.mcap)")
+    outputs.add_output(p, "--out", "file", default=Path("demos.mcap"), help="MCAP file to write (default demos.mcap)")
     p.add_argument(
         "--decoder",
         type=Path,
@@ -354,6 +356,6 @@ def run(args: argparse.Namespace, stdin: TextIO | None = None, stdout: TextIO | 
     if not session.finished:
         print(f"eirl record: no trial was finished; nothing written{dropped}", file=sys.stderr)
         return 1
-    demos = save(session.finished, world, out)
+    demos = save(session.finished, world, out, getattr(args, "force", False))
     print(f"eirl record: saved {len(demos)} trial(s) to {out}{dropped}", file=sys.stderr)
     return 0

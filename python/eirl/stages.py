@@ -10,7 +10,8 @@ subcommands on the user's own inputs.
   [--rollouts N]``: the table of docs/method.md §10 for one policy.
 
 A map is a built-in name (``8x8``, ``4x4``), ``random:SIZE:P:SEED``, or a file of ``S F H G``
-rows. Every output is written atomically (a temporary file or folder, then a rename). Bad input
+rows. Every output is written by the policy of :mod:`eirl.outputs` (whole or not at all, never
+over a file or folder EIRL did not write unless ``--force``, which keeps it aside). Bad input
 raises ``ValueError`` (or an :class:`eirl.EirlError`), which the ``eirl`` tool turns into a
 one-line message and exit status 2.
 """
@@ -19,11 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import shutil
-import tempfile
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +28,7 @@ import numpy as np
 
 import eirl
 
+from . import outputs
 from .results import ApprenticeshipRecord, Exact, Greedy, MceRecord, MonteCarlo, PolicyEvaluation, WindEntry
 
 #: The paper's shaped reward schedule (goal, hole, frozen), docs/method.md §10.
@@ -128,113 +126,37 @@ def require_module(module: str, extra: str, what: str) -> None:
 # ---- outputs ---------------------------------------------------------------------------------
 
 
-def write_atomic(path: Path, data: str | bytes) -> None:
-    """Writes ``data`` to ``path`` whole or not at all (temporary file, then rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode() if isinstance(data, str) else data)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-#: The marker file ``atomic_dir`` puts in every folder it writes: JSON naming every path (relative,
-#: ``/``-separated) the folder held when it was written. A folder is replaced only when it holds
-#: nothing but what its marker lists (or when it is empty), unless the caller passes ``force``.
-MARKER = ".eirl-output"
-
-
-class OutputExistsError(FileExistsError):
-    """``--out`` names something EIRL will not replace (a file, the current folder, or a folder
-    holding anything it did not write). A one-line message naming it and what to do."""
-
-
-def _tree(folder: Path) -> list[str]:
-    """Every path under ``folder`` (files and folders, relative, ``/``-separated), sorted."""
-    out = []
-    for root, dirs, files in os.walk(folder):
-        rel = Path(root).relative_to(folder)
-        out.extend((rel / name).as_posix() for name in dirs + files)
-    return sorted(out)
-
-
-def _written_by_eirl(folder: Path) -> bool:
-    """Whether ``folder`` holds only what the marker of its last :func:`atomic_dir` lists."""
-    try:
-        listed = json.loads((folder / MARKER).read_text(encoding="utf-8"))["paths"]
-    except (OSError, ValueError, KeyError, TypeError):
-        return False
-    return isinstance(listed, list) and set(_tree(folder)) <= set(listed) | {MARKER}
-
-
-def check_out_dir(out: Path, force: bool = False) -> Path:
-    """Checks, before any work, that :func:`atomic_dir` may write the output folder ``out``;
-    returns it as an absolute path (so ``.`` and ``..`` are named). Raises
-    :class:`OutputExistsError` when ``out`` is a file, the current folder or one above it, or a
-    folder that holds anything EIRL did not write there (a user's file) and ``force`` is false."""
-    out = Path(os.path.abspath(out))
-    if out.exists() or out.is_symlink():
-        if not out.is_dir() or out.is_symlink():
-            raise OutputExistsError(f"output {out} exists and is not a folder: choose another --out")
-        if Path.cwd().resolve().is_relative_to(out.resolve()):
-            raise OutputExistsError(f"output folder {out} is the current folder or holds it: choose another --out")
-        if not force and any(out.iterdir()) and not _written_by_eirl(out):
-            raise OutputExistsError(
-                f"output folder {out} already holds files EIRL did not write: "
-                "pass --force to replace it, or choose another --out"
-            )
-    return out
-
-
-@contextmanager
-def atomic_dir(out: Path, force: bool = False) -> Iterator[Path]:
-    """The one way EIRL writes an output folder (``eirl demo``, ``irl``, ``train-decoder``, ...).
-
-    Yields a fresh folder next to ``out`` to build in. When the block succeeds, a marker
-    (:data:`MARKER`, listing what was written) is added and the folder renamed onto ``out``;
-    when the block fails (any exception, Ctrl-C included) it is removed and ``out`` is untouched.
-    An existing ``out`` is replaced only if it is empty or holds nothing but what EIRL wrote
-    there (its marker says so), or if ``force`` is true; otherwise :class:`OutputExistsError` is
-    raised before the block runs (see :func:`check_out_dir`, which commands call first so that a
-    refusal comes before any work). Nothing is left beside ``out`` in either case."""
-    out = check_out_dir(out, force)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
-    old: Path | None = None
-    try:
-        yield tmp
-        (tmp / MARKER).write_text(json.dumps({"written_by": "eirl", "paths": _tree(tmp)}) + "\n")
-        os.chmod(tmp, 0o755)
-        check_out_dir(out, force)  # again: the block may have run for hours
-        if out.exists():
-            old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".old"))
-            os.replace(out, old / "previous")
-            try:
-                os.replace(tmp, out)
-            except BaseException:
-                os.replace(old / "previous", out)
-                raise
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    finally:
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+# The output policy lives in :mod:`eirl.outputs`; these names are kept here for the commands
+# and for users of ``eirl.stages``.
+write_atomic = outputs.write_atomic
+write_file = outputs.write_file
+atomic_file = outputs.atomic_file
+atomic_dir = outputs.atomic_dir
+check_out_dir = outputs.check_out_dir
+check_out_file = outputs.check_out_file
+OutputExistsError = outputs.OutputExistsError
+MARKER = outputs.MARKER
 
 
 def add_out_args(p: argparse.ArgumentParser, default: str | None, what: str = "output folder") -> None:
     """``--out DIR`` and ``--force`` for a command writing its output with :func:`atomic_dir`."""
+    force_help = (
+        "replace --out even if it holds files EIRL did not write (the old folder is kept as OUT.replaced-TIMESTAMP)"
+    )
     if default is None:
-        p.add_argument("--out", type=Path, required=True, help=what)
+        outputs.add_output(p, "--out", "folder", required=True, help=what, force_help=force_help)
     else:
-        p.add_argument("--out", type=Path, default=Path(default), help=f"{what} (default {default})")
-    p.add_argument("--force", action="store_true", help="replace --out even if it holds files EIRL did not write")
+        outputs.add_output(
+            p, "--out", "folder", default=Path(default), help=f"{what} (default {default})", force_help=force_help
+        )
+
+
+def add_out_file(p: argparse.ArgumentParser, flag: str, default: str | None, what: str) -> None:
+    """An output file option (``--out FILE``, ``--json FILE``) and ``--force``, for :func:`write_file`."""
+    kw: dict[str, Any] = (
+        {"help": what} if default is None else {"default": Path(default), "help": f"{what} (default {default})"}
+    )
+    outputs.add_output(p, flag, "file", **kw)
 
 
 # ---- planning --------------------------------------------------------------------------------
@@ -484,7 +406,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--lam", type=float, default=0.0, help="expert dependency in [0, 1] (default 0)")
     p.add_argument("--episodes", type=count_arg(1), default=Q_DEFAULTS["episodes"])
     p.add_argument("--seed", type=seed_arg, default=0)
-    p.add_argument("--out", type=Path, default=Path("policy.json"), help="policy file (default policy.json)")
+    add_out_file(p, "--out", "policy.json", "policy file")
     p.set_defaults(func=run_plan)
 
     p = sub.add_parser("evaluate", help="evaluate a policy under wind", description=__doc__)
@@ -498,7 +420,7 @@ def add_parser(sub: Any) -> None:
         "--rollouts", type=count_arg(0), default=10_000, help="Monte-Carlo rollouts per wind (0: exact only)"
     )
     p.add_argument("--seed", type=seed_arg, default=0)
-    p.add_argument("--json", type=Path, help="also write the table as JSON here")
+    add_out_file(p, "--json", None, "also write the table as JSON here")
     p.set_defaults(func=run_evaluate)
 
 
@@ -600,7 +522,7 @@ def run_plan(args: argparse.Namespace) -> int:
         risk=risk,
         reached_goal=path[-1] in grid.goals,
     )
-    write_atomic(args.out, json.dumps(rec, indent=1) + "\n")
+    write_file(args.out, json.dumps(rec, indent=1) + "\n", args.force)
     print(grid.render(path=path, color=False))
     print(f"{meta['method']}: {len(path) - 1} steps, risk {risk:g}; wrote {args.out}")
     return 0
@@ -625,5 +547,5 @@ def run_evaluate(args: argparse.Namespace) -> int:
     ev = evaluate_policy(grid, policy.astype(np.int64), args.winds, args.rollouts, args.seed)
     print(table_text(name, ev))
     if args.json is not None:
-        write_atomic(args.json, json.dumps(dict(ev, method=name, seed=args.seed), indent=1) + "\n")
+        write_file(args.json, json.dumps(dict(ev, method=name, seed=args.seed), indent=1) + "\n", args.force)
     return 0

@@ -43,7 +43,7 @@ import numpy as np
 
 import eirl
 
-from . import record
+from . import outputs, record
 
 #: The sampling rate of the Bonn recordings, Hz (Andrzejak et al. 2001), which the shipped
 #: decoder was trained on.
@@ -274,10 +274,21 @@ def run_session(
     return StreamResult(session, samples, decisions)
 
 
-def save(result: StreamResult, world: eirl.GridWorld, out: Path, rate: float, meta: dict[str, str]) -> None:
-    """Writes the session with the Rust MCAP writer (validated, atomically)."""
+def save(
+    result: StreamResult,
+    world: eirl.GridWorld,
+    out: Path,
+    rate: float,
+    meta: dict[str, str],
+    force: bool = False,
+) -> None:
+    """Writes the session with the Rust MCAP writer (validated), by the output policy
+    (:func:`eirl.outputs.atomic_file`)."""
     trials = [{"meta": m, "steps": steps} for m, steps in result.session.finished]
-    eirl._eirl.save_stream_session(out, world, json.dumps(trials), result.eeg, rate, json.dumps(result.decisions), meta)
+    with outputs.atomic_file(out, force) as tmp:
+        eirl._eirl.save_stream_session(
+            tmp, world, json.dumps(trials), result.eeg, rate, json.dumps(result.decisions), meta
+        )
 
 
 def latency_summary(decisions: list[dict[str, Any]]) -> str | None:
@@ -323,7 +334,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of trial 0; trial i uses seed + i (default 0)")
     p.add_argument("--trials", type=int, help="stop after this many finished trials")
     p.add_argument("--operator", default="stream", help="operator name stored with each trial (default stream)")
-    p.add_argument("--out", type=Path, default=Path("session.mcap"), help="MCAP file to write (default session.mcap)")
+    outputs.add_output(
+        p, "--out", "file", default=Path("session.mcap"), help="MCAP file to write (default session.mcap)"
+    )
     p.add_argument("--quiet", action="store_true", help="draw no view (only the closing summary)")
     p.add_argument(
         "--live",
@@ -396,7 +409,7 @@ def run(args: argparse.Namespace, stdout: TextIO | None = None) -> int:
         if live is not None:
             live.close()
     meta = {"source": args.source, "decoder": str(model), "hop": str(args.hop), "votes": str(args.votes)}
-    save(result, world, out, args.rate, meta)
+    save(result, world, out, args.rate, meta, getattr(args, "force", False))
     dropped = " (the trial in progress was not kept)" if session.steps else ""
     print(
         f"eirl stream: {result.eeg.size} samples, {len(result.decisions)} decisions, "

@@ -134,18 +134,17 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="re-estimate BatchNorm statistics after retraining (default on)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--force", action="store_true", help="replace --out even if it holds files EIRL did not write")
+    from ..stages import add_out_args
+
+    add_out_args(p, None)
     p.set_defaults(func=train_decoder)
     return p
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+    from ..outputs import write_atomic
+
+    write_atomic(path, text)
 
 
 def _table_md(results: dict[str, Any], task: str) -> str:
