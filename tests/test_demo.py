@@ -210,7 +210,10 @@ def test_out_is_replaced_whole_and_failures_leave_nothing(tmp_path: Path) -> Non
     assert (out / "stale.txt").read_text() == "old"
     run_demo(out, "--channel", "perfect", "--rollouts", "500", "--episodes", "20000", "--force")
     assert not (out / "stale.txt").exists() and (out / "results.json").is_file()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.mcap", "out"]
+    # --force moves the user's folder aside, never deletes it (eirl.outputs).
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names[:2] == ["bad.mcap", "out"] and len(names) == 3 and names[2].startswith("out.replaced-")
+    assert (tmp_path / names[2] / "stale.txt").read_text() == "old"
 
 
 def test_demos_from_a_file(tmp_path: Path) -> None:

@@ -78,6 +78,9 @@ def test_a_folder_eirl_wrote_is_replaced_and_force_replaces_any(
     assert run(["irl", str(demos), "--all", "--out", str(out), "--force"], capsys)[0] == 0
     assert not (out / "mine.txt").exists() and (out / "weights.json").is_file()
     assert leftovers(tmp_path) == []
+    # --force kept the user's folder aside, whole.
+    (aside,) = [p for p in tmp_path.iterdir() if p.name.startswith("out.replaced-")]
+    assert (aside / "mine.txt").read_text() == "keep"
     # An empty folder holds nothing to lose.
     empty = tmp_path / "empty"
     empty.mkdir()

@@ -132,11 +132,17 @@ def bonn(
     if root.exists() and not root.is_dir():
         raise DatasetError(f"{root} exists and is not a folder: give another --path")
     made = _make_parents(root)
+    log = pooch.get_logger()
+    level = log.level
+    if not progress:  # quiet: pooch's "Downloading ..." lines would break a one-line error
+        log.setLevel("WARNING")
     try:
         _fetch(root, urls, manifest, bad, progress, downloader, pooch, made)
     except BaseException:
         remove_created(made)
         raise
+    finally:
+        log.setLevel(level)
     bad = verify_bonn(root)
     if bad:
         raise DatasetError(f"{len(bad)} Bonn recordings under {root} are missing or corrupt, e.g. {bad[0]}")
