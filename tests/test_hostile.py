@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from helpers import sigint_default
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE_MODEL = ROOT / "tests" / "fixtures" / "decoder" / "pruned.safetensors"
@@ -567,6 +568,7 @@ sys.exit(main(sys.argv[1:]))
 
 
 def _limits() -> None:
+    sigint_default()  # the Ctrl-C cases: SIGINT at its default, whatever the runner had
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP, MEMORY_CAP))
     resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import eirl
 import pytest
+from helpers import sigint_default
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE_MODEL = ROOT / "tests" / "fixtures" / "decoder" / "pruned.safetensors"
@@ -35,7 +36,8 @@ def command(*args: str) -> list[str]:
 
 def controlling_tty() -> None:
     """In the child: a new session whose controlling terminal is its standard input (the pty),
-    so that Ctrl-C there raises SIGINT as in a real terminal."""
+    so that Ctrl-C there raises SIGINT as in a real terminal (SIGINT at its default)."""
+    sigint_default()
     os.setsid()
     fcntl.ioctl(0, termios.TIOCSCTTY, 0)
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import eirl
 import numpy as np
 import pytest
+from helpers import sigint_default
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ROOT / "models" / "abcd-p0.6" / "decoder.safetensors"
@@ -173,6 +174,7 @@ def test_ctrl_c_ends_cleanly_and_writes_nothing(tmp_path: Path, recording: Path)
         cwd=tmp_path,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
+        preexec_fn=sigint_default,
     )
     try:
         assert proc.stdout is not None

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import sigint_default
 from test_stream import MODEL, RATE, TIMEOUT, recording, samples_of  # noqa: F401 (fixture)
 
 pytest.importorskip("foxglove", reason="the live extra (foxglove-sdk) is not installed: pip install 'eirl[live]'")
@@ -66,6 +67,7 @@ def test_live_view_serves_eeg_decisions_and_grid(tmp_path: Path, recording: Path
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=sigint_default,
     )
     try:
         assert proc.stderr is not None

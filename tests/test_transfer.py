@@ -10,6 +10,7 @@ from pathlib import Path
 
 import eirl
 import pytest
+from helpers import sigint_default
 
 SMALL = ["random:8:0.8:200-201", "random:12:0.8:200"]
 FAST = dict(
@@ -198,6 +199,7 @@ def test_ctrl_c_stops_the_run_and_leaves_nothing(tmp_path: Path) -> None:
     proc = subprocess.Popen(
         [sys.executable, "-m", "eirl.cli", "transfer", "--out", "out", "--no-channels"],
         cwd=tmp_path,
+        preexec_fn=sigint_default,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
