@@ -381,6 +381,13 @@ CASES: list[Case] = [
         needles=("train", "tqdm"),
         env={"EIRL_HOSTILE_BLOCK": "tqdm"},
     ),
+    Case(
+        "cli-train-without-torch",
+        6,
+        argv=["train-decoder", "--out", "dec"],
+        needles=("torch", "pip install 'eirl[train]'"),
+        env={"EIRL_HOSTILE_BLOCK": "torch"},
+    ),
     # ---- 1: output folders --------------------------------------------------------------------
     Case(
         "cli-irl-out-user-folder",

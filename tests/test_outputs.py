@@ -138,3 +138,37 @@ def test_nested_folders_are_listed_in_the_marker(tmp_path: Path) -> None:
         pass
     assert (out / "rollouts" / "user.txt").read_text() == "mine"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_an_older_output_with_a_read_only_subfolder_is_replaced_without_leftovers(tmp_path: Path) -> None:
+    """``eirl demo`` over an older output whose ``rollouts/`` is read-only: replaced, and no
+    hidden temporary folder is left beside it."""
+    out = tmp_path / "out"
+    with stages.atomic_dir(out) as tmp:
+        (tmp / "rollouts").mkdir()
+        (tmp / "rollouts" / "a.mcap").write_bytes(b"x")
+    (out / "rollouts").chmod(0o555)
+    try:
+        with stages.atomic_dir(out) as tmp:
+            (tmp / "b.txt").write_text("b")
+    finally:
+        for p in tmp_path.rglob("*"):
+            if p.is_dir():
+                p.chmod(0o755)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+    assert sorted(p.name for p in out.iterdir()) == [stages.MARKER, "b.txt"]
+
+
+def test_a_file_output_is_replaced_only_when_eirl_wrote_it(tmp_path: Path) -> None:
+    out = tmp_path / "policy.json"
+    stages.write_file(out, "first\n")
+    stages.write_file(out, "second\n")  # its own: replaced
+    assert out.read_text() == "second\n"
+    out.write_text("edited\n")  # edited by the user: now the user's
+    with pytest.raises(stages.OutputExistsError, match="--force"):
+        stages.write_file(out, "third\n")
+    assert out.read_text() == "edited\n"
+    stages.write_file(out, "third\n", force=True)
+    (aside,) = [p for p in tmp_path.iterdir() if p.name.startswith("policy.json.replaced-")]
+    assert aside.read_text() == "edited\n" and out.read_text() == "third\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([".eirl-outputs", aside.name, "policy.json"])
