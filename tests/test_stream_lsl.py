@@ -118,7 +118,7 @@ def test_lsl_wrong_rate_or_channels_is_one_line_error(
     finally:
         outlet.close()
     assert r.returncode == 2 and match in r.stderr, r.stderr
-    assert r.stderr.strip().count("\n") == 0 or "eirl stream: error:" in r.stderr.splitlines()[-1], r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr  # liblsl's INFO log is dropped
 
 
 def test_lsl_two_channels_with_channel_decodes_that_channel(tmp_path: Path, recording: Path) -> None:

@@ -29,9 +29,12 @@ nothing for ``--timeout`` seconds, an LSL name that resolves to no stream within
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import os
 import sys
+import tempfile
 import time
 import warnings
 from collections.abc import Iterator
@@ -115,6 +118,28 @@ def _pylsl() -> Any:
     return pylsl
 
 
+@contextlib.contextmanager
+def _liblsl_info_dropped() -> Iterator[None]:
+    """Standard error (the descriptor: liblsl writes there from C) captured in an unnamed
+    temporary file for the block; every line but liblsl's ``INFO|`` ones is written back after it,
+    so that a one-line error stays one line."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with tempfile.TemporaryFile() as cap:
+            os.dup2(cap.fileno(), 2)
+            try:
+                yield
+            finally:
+                os.dup2(saved, 2)
+                cap.seek(0)
+                for line in cap.read().decode("utf-8", "replace").splitlines():
+                    if " INFO| " not in line:
+                        print(line, file=sys.stderr)
+    finally:
+        os.close(saved)
+
+
 class LslSource:
     """The samples of an LSL stream named ``name`` (one channel: the only one, or ``channel``).
 
@@ -131,7 +156,8 @@ class LslSource:
         from pylsl.util import TimeoutError as LslTimeoutError
 
         self.pylsl, self.name, self.timeout, self.lost = pylsl, f"lsl:{name}", timeout, LostError
-        found = pylsl.resolve_byprop("name", name, minimum=1, timeout=timeout)
+        with _liblsl_info_dropped():  # liblsl's first call logs "INFO| Loaded default config"
+            found = pylsl.resolve_byprop("name", name, minimum=1, timeout=timeout)
         if not found:
             raise StreamError(f"no LSL stream named {name!r} found within {timeout:g} s (is its outlet running?)")
         info = found[0]
