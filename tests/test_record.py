@@ -14,6 +14,7 @@ from pathlib import Path
 
 import eirl
 import pytest
+from helpers import sigint_default
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE_MODEL = ROOT / "tests" / "fixtures" / "decoder" / "pruned.safetensors"
@@ -35,7 +36,8 @@ def command(*args: str) -> list[str]:
 
 def controlling_tty() -> None:
     """In the child: a new session whose controlling terminal is its standard input (the pty),
-    so that Ctrl-C there raises SIGINT as in a real terminal."""
+    so that Ctrl-C there raises SIGINT as in a real terminal (SIGINT at its default)."""
+    sigint_default()
     os.setsid()
     fcntl.ioctl(0, termios.TIOCSCTTY, 0)
 
@@ -111,7 +113,8 @@ def test_pty_session_reaches_the_goal_and_saves_it(tmp_path: Path) -> None:
     assert eirl.path_risk(world.map, path) == 4.0  # the safe path, not A*'s (risk 18)
     meta = demos.metadata(0)
     assert (meta["operator"], meta["trial"], meta["wind"], meta["wind_pushed"]) == ("ana", 0, 0.0, False)
-    assert not any(p.name != "demos.mcap" for p in tmp_path.iterdir()), "only the MCAP file is written"
+    written = {p.name for p in tmp_path.iterdir()} - {".eirl-outputs"}  # its registry (eirl.outputs)
+    assert written == {"demos.mcap"}, "only the MCAP file is written"
 
 
 @needs_demonstrations

@@ -16,6 +16,7 @@ from pathlib import Path
 import eirl
 import numpy as np
 import pytest
+from helpers import sigint_default
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ROOT / "models" / "abcd-p0.6" / "decoder.safetensors"
@@ -104,7 +105,7 @@ def test_replay_drives_the_agent_and_saves_eeg_decisions_and_trials(tmp_path: Pa
             last = message.log_time
     assert counts["/eirl/eeg"] == x.size and counts["/eirl/decision"] == len(ends)
     assert {"/eirl/episode", "/eirl/step"} <= set(counts) or s["trials"] == 0
-    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix != ".npy") == ["session.mcap"]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix != ".npy") == [".eirl-outputs", "session.mcap"]
 
 
 def test_replay_api_chunks_and_real_time(recording: Path) -> None:
@@ -173,6 +174,7 @@ def test_ctrl_c_ends_cleanly_and_writes_nothing(tmp_path: Path, recording: Path)
         cwd=tmp_path,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
+        preexec_fn=sigint_default,
     )
     try:
         assert proc.stdout is not None
