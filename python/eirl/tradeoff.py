@@ -217,3 +217,57 @@ def run(args: Any) -> int:
         print(line)
     print(f"wrote {args.out}/ (report.md, results.json) in {elapsed:.1f} s")
     return 0
+
+
+def readme_paragraph(res: dict[str, Any]) -> str:
+    """The README's trade-off paragraph, written from a result of the default benchmark (the
+    README quotes it verbatim; ``tests/test_tradeoff.py`` checks it against a fresh run)."""
+    s = res["summary"]
+    fixed = res["settings"]["fixed_method"]
+    g, worst_guess = s["best_guess"]
+    t = {x["name"]: x for x in s["targets"]}
+    rows = {(r["operator"], r["method"]): r for r in s["runs"]}
+    averse = [o for o in res["settings"]["operators"] if o["risk_per_level"] > 0 and o["feature"] == "level"]
+    per_type = ", ".join(
+        f"ρ = {o['risk_per_level']:g}: {rows[(o['name'], fixed)]['regret']['median']:.3f} "
+        f"(ρ̂ {rows[(o['name'], fixed)]['rho_hat']['median']:.3g})"
+        for o in averse
+    )
+    others = []
+    for m in res["settings"]["methods"]:
+        if m == fixed:
+            continue
+        w = max(rows[(o["name"], m)]["regret"]["median"] or 0.0 for o in averse)
+        others.append(f"{m} {w:.3f}")
+    mis = next((o for o in res["settings"]["operators"] if o["feature"] == "near2"), None)
+    mis_text = ""
+    if mis is not None:
+        r = rows[(mis["name"], fixed)]
+        mis_text = (
+            f" The misspecification control (an operator who minds holes two steps away, which the features "
+            f"cannot express) degrades {fixed} to a regret of {r['regret']['median']:.3f}."
+        )
+    paper = res["paper"]
+    paper_text = ""
+    if paper:
+        reached = sorted(p["reached_goal"] for p in paper)
+        failed = [p["seed"] for p in paper if p["reached_goal"] == 0]
+        paper_text = (
+            f" The paper's protocol (ρ = 0.5 at γ 0.9 on the 8×8, qualified trajectories) identifies only the sign "
+            f"of the risk preference: over {len(paper)} seeds its plans reach the goal on "
+            f"{100 * reached[0]:.0f}–{100 * reached[-1]:.0f} % of the maps"
+            + (f", and on none for seeds {', '.join(map(str, failed))}." if failed else ".")
+        )
+    n_seeds = len(res["settings"]["source_seeds"])
+    return (
+        f"On {len(res['maps'])} held-out maps (`{'`, `'.join(res['settings']['maps'])}`) and {n_seeds} source seeds, "
+        f"{fixed} (fixed in advance) has a worst regret of {t['regret']['value']:.3f} over the risk-averse types "
+        f"(median over seeds; {per_type}), against {worst_guess:.3f} for the best single hand-written guess "
+        f"(ρ_g = {g:.3g}, chosen on the held-out maps themselves) and 1 for A*; the other methods' worst: "
+        f"{', '.join(others)}. EPIC to the true reward is at most {t['epic']['value']:.3f} "
+        f"({'met' if t['epic']['met'] else 'missing'} the 0.15 target), the goal is reached on "
+        f"{100 * t['goal']['value']:.0f} % of the maps A* reaches, and the risk-neutral control plans risk-blind "
+        f"(risk per cell {t['risk_neutral_control']['value']:.3f}, "
+        f"{'within' if t['risk_neutral_control']['met'] else 'outside'} A*'s interval over orders). Relative noise "
+        f"of 1e-6 on w moves the headline by {res['perturbation']['max_shift']:.1g}.{mis_text}{paper_text}"
+    )

@@ -297,6 +297,11 @@ pub struct TradeoffConfig {
     pub epsilon: f64,
     /// Iteration cap of apprenticeship learning.
     pub max_iter: usize,
+    /// Discount of apprenticeship learning's μ and inner value iteration (max-margin, projection).
+    /// Default 0.99: a `w` whose cells pay makes the inner policy loop, and value iteration then
+    /// needs `log(tol)/log(γ)` sweeps (25,000 at 0.999, 2,300 at 0.99); on the source maps' paths
+    /// of at most a few dozen steps, 0.99 weighs the last step ≥ 0.7 of the first.
+    pub apprenticeship_gamma: f64,
     /// Also run the paper's protocol on every source seed, as its own row.
     pub paper_protocol: bool,
 }
@@ -326,7 +331,7 @@ impl Default for TradeoffConfig {
             train_maps: Vec::new(),
             source_maps: 4,
             source_sides: (8, 16),
-            source_ice: 0.8,
+            source_ice: 0.7,
             trials: 20,
             expert_set: "all".into(),
             operator_model: "soft".into(),
@@ -334,6 +339,7 @@ impl Default for TradeoffConfig {
             episodes: 60_000,
             epsilon: 1e-4,
             max_iter: 50,
+            apprenticeship_gamma: 0.99,
             paper_protocol: true,
         }
     }
@@ -418,6 +424,13 @@ impl TradeoffConfig {
                 "guess_grid",
                 format!("{:?}", self.guess_grid),
                 "give finite, non-negative trade-offs",
+            ));
+        }
+        if !(self.apprenticeship_gamma > 0.0 && self.apprenticeship_gamma < 1.0) {
+            return Err(bad(
+                "apprenticeship_gamma",
+                self.apprenticeship_gamma.to_string(),
+                "the apprenticeship discount lies in (0, 1)",
             ));
         }
         if self.max_iter == 0 || !(self.epsilon >= 0.0 && self.epsilon.is_finite()) {
@@ -672,7 +685,7 @@ fn learn(cfg: &TradeoffConfig, method: &str, sources: &[SourceData], seed: u64) 
     }
     let mut mu_e = vec![0.0; 2];
     for d in sources {
-        let m = empirical_expectations(&d.features, &d.demos.trajectories, GAMMA)?;
+        let m = empirical_expectations(&d.features, &d.demos.trajectories, cfg.apprenticeship_gamma)?;
         mu_e.iter_mut().zip(&m).for_each(|(a, b)| *a += weight(d) * b);
     }
     let maps: Vec<PooledMap<'_>> = sources
@@ -681,11 +694,14 @@ fn learn(cfg: &TradeoffConfig, method: &str, sources: &[SourceData], seed: u64) 
         .collect();
     let params = ApprenticeshipParams {
         method: method.parse::<Method>()?,
-        gamma: GAMMA,
+        gamma: cfg.apprenticeship_gamma,
         epsilon: cfg.epsilon,
         max_iter: cfg.max_iter,
         seed,
-        inner: crate::apprenticeship::InnerSolver::ValueIteration(vi_params()),
+        inner: crate::apprenticeship::InnerSolver::ValueIteration(ViParams {
+            gamma: cfg.apprenticeship_gamma,
+            ..vi_params()
+        }),
     };
     let r = apprenticeship_pooled(&maps, &mu_e, &params)?;
     if method == "max-margin" {
@@ -1131,8 +1147,9 @@ fn mean(xs: &[f64]) -> Option<f64> {
     (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64)
 }
 
-/// The best single guess: the `ρ_g` of `cfg.guess_grid` whose worst mean regret over the types
-/// with `ρ > 0` is smallest (the first on a tie), chosen on `specs` (the most favourable
+/// The best single guess: the `ρ_g` of `cfg.guess_grid` whose worst mean regret over the
+/// risk-level types with `ρ > 0` (those a trade-off can match; not the misspecification control)
+/// is smallest (the first on a tie), chosen on `specs` (the most favourable
 /// choice a guess can get: it sees the held-out maps, never the operator).
 ///
 /// # Errors
@@ -1153,7 +1170,7 @@ fn best_guess_on(cfg: &TradeoffConfig, ctxs: &[TargetCtx]) -> (f64, f64) {
             cfg.operators
                 .iter()
                 .enumerate()
-                .filter(|(_, o)| o.risk_per_level > 0.0)
+                .filter(|(_, o)| o.risk_per_level > 0.0 && o.feature == RiskFeature::Level)
                 .map(|(i, _)| {
                     let rs: Vec<f64> =
                         ctxs.iter().zip(&paths).filter_map(|(c, p)| regret(c, i, p.as_deref())).collect();
