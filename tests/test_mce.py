@@ -368,3 +368,29 @@ def test_demo_irl_mce_reports_both_methods(tmp_path: Path) -> None:
     md = (out / "report.md").read_text()
     assert "## IRL methods side by side" in md and "w (MCE)" in md
     assert f"ended **{results['mce']['status']}** after {results['mce']['iterations']} iterations" in md
+
+
+def test_a_float32_policy_is_accepted_within_its_rounding() -> None:
+    """Issue 22: a float32 softmax's rows sum to 1 only within float32 rounding (~1e-7), above
+    the float64 check's 1e-9; such a policy is renormalised, not refused."""
+    world = eirl.GridWorld(eirl.GridMap.builtin("8x8"), wind=0.1)
+    _, _, pi = eirl.soft_value_iteration(world, world.state_rewards(), horizon=30)
+    logits = np.random.default_rng(1).normal(size=(world.n_states, 4)).astype(np.float32)
+    pi32 = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
+    assert pi32.dtype == np.float32
+    assert np.abs(pi32.astype(np.float64).sum(axis=1) - 1).max() > 1e-9  # the case at hand
+    pi64 = pi32.astype(np.float64)
+    pi64 /= pi64.sum(axis=1, keepdims=True)
+    for horizon in (None, 30):
+        got = eirl.state_occupancy(world, pi32, horizon=horizon)
+        assert np.allclose(got, eirl.state_occupancy(world, pi64, horizon=horizon), rtol=1e-12, atol=1e-12)
+    assert np.allclose(
+        eirl.state_occupancy(world, pi[0].astype(np.float32), horizon=30),
+        eirl.state_occupancy(world, pi[0], horizon=30),
+        atol=1e-5,
+    )
+    # Rows far from a distribution are still refused, in float32 too.
+    bad = pi32.copy()
+    bad[3] = [0.5, 0.5, 0.5, 0.5]
+    with pytest.raises(eirl.InvalidInputError, match="distribution"):
+        eirl.state_occupancy(world, bad)

@@ -52,6 +52,13 @@ impl PyDecoderChannel {
     }
 }
 
+/// A lock of the channel was poisoned (a panic while it was held, which the core does not do).
+struct Poisoned;
+
+fn poisoned(_: Poisoned) -> PyErr {
+    invalid("the channel's state is poisoned by an earlier failure: build a new DecoderChannel")
+}
+
 fn labels_from(labels: PyArrayLike1<'_, i64, AllowTypeChange>) -> PyResult<Vec<usize>> {
     // A negative label is out of range like any other: the core names it.
     Ok(labels.as_array().iter().map(|&l| usize::try_from(l).unwrap_or(usize::MAX)).collect())
@@ -155,10 +162,18 @@ impl PyDecoderChannel {
     fn send(&self, py: Python<'_>, intended: i64) -> PyResult<(u8, u64, u8)> {
         let intended = u8::try_from(intended)
             .map_err(|_| invalid(format!("intended action {intended} is not in 0..4")))?;
-        let mut rng = self.rng.lock().map_err(|_| invalid("the channel's state is poisoned"))?;
-        let mut live = self.live.lock().map_err(|_| invalid("the channel's state is poisoned"))?;
-        let (ch, rng): (&mut DecoderChannel, &mut ChaCha8Rng) = (&mut live, &mut rng);
-        let cmd = py.detach(|| ch.send(intended, rng)).map_err(irl_err)?;
+        // The locks are taken detached (ARCHITECTURE.md, "Lock discipline"): a thread waiting
+        // for them must not hold the interpreter the holder needs back.
+        let cmd = py
+            .detach(|| {
+                let (Ok(mut rng), Ok(mut live)) = (self.rng.lock(), self.live.lock()) else {
+                    return Err(Poisoned);
+                };
+                let (ch, rng): (&mut DecoderChannel, &mut ChaCha8Rng) = (&mut live, &mut rng);
+                Ok(ch.send(intended, rng))
+            })
+            .map_err(poisoned)?
+            .map_err(irl_err)?;
         Ok((cmd.executed, cmd.window.unwrap_or_default(), cmd.decoded.unwrap_or_default()))
     }
 
@@ -168,19 +183,23 @@ impl PyDecoderChannel {
     /// bounds the logit tie rule lies in (see `VoteAccuracy`).
     #[pyo3(signature = (votes = None))]
     fn accuracy(&self, py: Python<'_>, votes: Option<usize>) -> PyResult<PyVoteAccuracy> {
-        let mut live = self.live.lock().map_err(|_| invalid("the channel's state is poisoned"))?;
-        let ch: &mut DecoderChannel = &mut live;
-        let inner = crate::interrupt::run(py, || ch.accuracy(votes))?.map_err(irl_err)?;
+        let inner = crate::interrupt::run(py, || {
+            self.live.lock().map(|mut ch| ch.accuracy(votes)).map_err(|_| Poisoned)
+        })?
+        .map_err(poisoned)?
+        .map_err(irl_err)?;
         Ok(PyVoteAccuracy { inner })
     }
 
     /// The pooled confusion of one pick (4 × C): row `a` the probability that a window picked
     /// for intended action `a` decodes as each class.
     fn pooled_confusion(&self, py: Python<'_>) -> PyResult<Vec<Vec<f64>>> {
-        let mut live = self.live.lock().map_err(|_| invalid("the channel's state is poisoned"))?;
         let c = self.pool.decoder().classes();
-        let ch: &mut DecoderChannel = &mut live;
-        let flat = crate::interrupt::run(py, || ch.pooled_confusion())?.map_err(irl_err)?;
+        let flat = crate::interrupt::run(py, || {
+            self.live.lock().map(|mut ch| ch.pooled_confusion()).map_err(|_| Poisoned)
+        })?
+        .map_err(poisoned)?
+        .map_err(irl_err)?;
         Ok(flat.chunks(c).map(<[f64]>::to_vec).collect())
     }
 

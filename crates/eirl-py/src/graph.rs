@@ -14,6 +14,9 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMetho
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyTuple};
 
+/// Samples an online push feeds between two interruption checks.
+const PUSH_SLICE: usize = 1 << 20;
+
 /// `obj` as a C-contiguous float32 numpy array of `ndim` dimensions (a `WindowError` otherwise).
 fn f32_array<'py>(obj: &Bound<'py, PyAny>, ndim: usize, what: &str) -> PyResult<Bound<'py, PyAny>> {
     let py = obj.py();
@@ -86,12 +89,13 @@ impl PyDecoder {
     }
 
     /// The class (int) of one window (1-D, length `window`).
-    fn predict(&self, window: &Bound<'_, PyAny>) -> PyResult<usize> {
+    fn predict(&self, py: Python<'_>, window: &Bound<'_, PyAny>) -> PyResult<usize> {
         let w = vec1(window, "window")?;
-        match self.scratch.try_lock() {
+        // `try_lock` never waits (ARCHITECTURE.md, "Lock discipline"); decoded detached.
+        py.detach(|| match self.scratch.try_lock() {
             Ok(mut ws) => self.decoder.predict_with(&w, &mut ws),
             Err(_) => self.decoder.predict(&w),
-        }
+        })
         .map_err(graph_err)
     }
 
@@ -291,11 +295,32 @@ impl PyDecision {
 }
 
 /// The online decoder (`eirl.OnlineDecoder`): samples pushed in chunks, a decision every `hop`.
-#[pyclass(name = "OnlineDecoder", module = "eirl")]
+///
+/// Shared between threads, its calls take turns: the state is behind a lock taken only with the
+/// interpreter released (ARCHITECTURE.md, "Lock discipline"), and each push is one unit (its
+/// samples are not interleaved with another thread's).
+#[pyclass(name = "OnlineDecoder", module = "eirl", frozen)]
 pub(crate) struct PyOnlineDecoder {
-    online: OnlineDecoder,
-    /// Reused between pushes (the samples of a chunk as float32).
-    buf: Vec<f32>,
+    online: Mutex<OnlineDecoder>,
+    /// Reused between pushes (the samples of a chunk as float32); taken with `try_lock` only (a
+    /// push that finds it taken uses a fresh buffer).
+    buf: Mutex<Vec<f32>>,
+}
+
+/// Why a push stopped without decisions to return.
+enum PushStop {
+    Graph(Error),
+    Interrupted,
+    Poisoned,
+}
+
+impl PyOnlineDecoder {
+    /// `f` on the decoder's state, the lock taken with the interpreter released.
+    fn with<R: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut OnlineDecoder) -> R + Send) -> PyResult<R> {
+        py.detach(|| self.online.lock().map(|mut o| f(&mut o)).map_err(|_| ())).map_err(|()| {
+            invalid("the online decoder's state is poisoned by an earlier failure: build a new one")
+        })
+    }
 }
 
 /// The samples of a chunk (a 1-D real array or an (n, 1) column) as float32 into `buf`; any other
@@ -346,73 +371,98 @@ impl PyOnlineDecoder {
     #[pyo3(signature = (decoder, hop = 64, votes = 1))]
     fn new(decoder: &Bound<'_, PyDecoder>, hop: usize, votes: usize) -> PyResult<Self> {
         let online = OnlineDecoder::new(decoder.get().shared(), hop, votes).map_err(graph_err)?;
-        Ok(Self { online, buf: Vec::new() })
+        Ok(Self { online: Mutex::new(online), buf: Mutex::new(Vec::new()) })
     }
 
     /// Feeds samples (1-D, any length, any real dtype) and returns the decisions they complete.
     /// A chunk with a NaN or infinite sample is refused whole (`WindowError`), changing nothing.
-    fn push(&mut self, samples: &Bound<'_, PyAny>) -> PyResult<Vec<PyDecision>> {
-        let mut buf = std::mem::take(&mut self.buf);
-        let result = chunk_samples(samples, &mut buf).and_then(|()| {
+    /// Ctrl-C stops a long push (`KeyboardInterrupt`) after the samples decoded so far.
+    fn push(&self, py: Python<'_>, samples: &Bound<'_, PyAny>) -> PyResult<Vec<PyDecision>> {
+        let mut buf = self.buf.try_lock().map(|mut b| std::mem::take(&mut *b)).unwrap_or_default();
+        chunk_samples(samples, &mut buf)?;
+        let result = crate::interrupt::run(py, || {
+            let Ok(mut online) = self.online.lock() else { return Err(PushStop::Poisoned) };
+            // The whole chunk is checked first, then fed in slices with an interruption check
+            // between them (the decisions are those of one push: the decoder is a stream).
+            if let Some(i) = buf.iter().position(|v| !v.is_finite()) {
+                let index = online.samples_seen() + i as u64;
+                return Err(PushStop::Graph(Error::NonFiniteSample { index, value: buf[i] }));
+            }
             let mut out = Vec::new();
-            self.online
-                .push_with(&buf, |d| out.push(PyDecision { inner: d.to_owned() }))
-                .map_err(graph_err)?;
+            for slice in buf.chunks(PUSH_SLICE) {
+                online
+                    .push_with(slice, |d| out.push(PyDecision { inner: d.to_owned() }))
+                    .map_err(PushStop::Graph)?;
+                if eirl_gridworld::limits::check_interrupt().is_err() {
+                    return Err(PushStop::Interrupted);
+                }
+            }
             Ok(out)
         });
-        self.buf = buf;
-        result
+        if let Ok(mut b) = self.buf.try_lock() {
+            *b = buf;
+        }
+        match result? {
+            Ok(out) => Ok(out),
+            Err(PushStop::Graph(e)) => Err(graph_err(e)),
+            Err(PushStop::Interrupted) => Err(crate::interrupt::interrupted()),
+            Err(PushStop::Poisoned) => {
+                Err(invalid("the online decoder's state is poisoned by an earlier failure: build a new one"))
+            }
+        }
     }
 
     /// Forgets every sample and vote (the next decision ends at `window` again).
-    fn reset(&mut self) {
-        self.online.reset();
+    fn reset(&self, py: Python<'_>) -> PyResult<()> {
+        self.with(py, OnlineDecoder::reset)
     }
 
     /// Samples between decisions.
     #[getter]
-    fn hop(&self) -> usize {
-        self.online.hop()
+    fn hop(&self, py: Python<'_>) -> PyResult<usize> {
+        self.with(py, |o| o.hop())
     }
 
     /// Windows per command.
     #[getter]
-    fn votes(&self) -> usize {
-        self.online.votes()
+    fn votes(&self, py: Python<'_>) -> PyResult<usize> {
+        self.with(py, |o| o.votes())
     }
 
     /// The decoder's window length N.
     #[getter]
-    fn window(&self) -> usize {
-        self.online.window()
+    fn window(&self, py: Python<'_>) -> PyResult<usize> {
+        self.with(py, |o| o.window())
     }
 
     /// Samples pushed so far.
     #[getter]
-    fn samples_seen(&self) -> u64 {
-        self.online.samples_seen()
+    fn samples_seen(&self, py: Python<'_>) -> PyResult<u64> {
+        self.with(py, |o| o.samples_seen())
     }
 
     /// Decisions made so far.
     #[getter]
-    fn decisions(&self) -> u64 {
-        self.online.decisions()
+    fn decisions(&self, py: Python<'_>) -> PyResult<u64> {
+        self.with(py, |o| o.decisions())
     }
 
     /// The `end` of the next decision.
     #[getter]
-    fn next_end(&self) -> u64 {
-        self.online.next_end()
+    fn next_end(&self, py: Python<'_>) -> PyResult<u64> {
+        self.with(py, |o| o.next_end())
     }
 
-    fn __repr__(&self) -> String {
-        format!(
-            "OnlineDecoder(hop={}, votes={}, window={}, samples_seen={})",
-            self.online.hop(),
-            self.online.votes(),
-            self.online.window(),
-            self.online.samples_seen()
-        )
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        self.with(py, |o| {
+            format!(
+                "OnlineDecoder(hop={}, votes={}, window={}, samples_seen={})",
+                o.hop(),
+                o.votes(),
+                o.window(),
+                o.samples_seen()
+            )
+        })
     }
 }
 

@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 /// The sparse model as numpy CSR arrays `(indptr, next_states, probs)`.
 type CsrArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>);
@@ -163,16 +163,27 @@ impl PyGridMap {
 }
 
 /// A grid world: map, slip and wind dynamics, reward schedule, step limit (`eirl.GridWorld`).
-#[pyclass(name = "GridWorld", module = "eirl")]
+///
+/// Frozen: the built-in episode (`reset`, `step`, `state`) is behind a lock taken only with the
+/// interpreter released (ARCHITECTURE.md, "Lock discipline"), so threads may share a world, and a
+/// long solve holding it never makes another thread's `step` fail as "already borrowed".
+#[pyclass(name = "GridWorld", module = "eirl", frozen)]
 pub(crate) struct PyGridWorld {
     pub(crate) world: Arc<GridWorld>,
-    env: Env<Arc<GridWorld>>,
+    env: Mutex<Env<Arc<GridWorld>>>,
 }
 
 impl PyGridWorld {
     pub(crate) fn from_world(world: GridWorld) -> Self {
         let world = Arc::new(world);
-        Self { env: Env::new(world.clone()), world }
+        Self { env: Mutex::new(Env::new(world.clone())), world }
+    }
+
+    /// `f` on the episode, the lock taken with the interpreter released.
+    fn with_env<R: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut Env<Arc<GridWorld>>) -> R + Send) -> R {
+        // A panic in `f` is not expected (the env's calls return errors); should one happen, the
+        // episode's state is a state index and a step count, valid whatever it was doing.
+        py.detach(|| f(&mut self.env.lock().unwrap_or_else(std::sync::PoisonError::into_inner)))
     }
 }
 
@@ -262,25 +273,25 @@ impl PyGridWorld {
 
     /// The current state of the built-in environment.
     #[getter]
-    fn state(&self) -> usize {
-        self.env.state()
+    fn state(&self, py: Python<'_>) -> usize {
+        self.with_env(py, |e| e.state())
     }
 
     /// Starts an episode; returns `(obs, info)` as Gymnasium does.
     #[pyo3(signature = (seed = None))]
-    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<(usize, Bound<'py, PyDict>)> {
-        let s = self.env.reset(seed);
+    fn reset<'py>(&self, py: Python<'py>, seed: Option<u64>) -> PyResult<(usize, Bound<'py, PyDict>)> {
+        let s = self.with_env(py, |e| e.reset(seed));
         Ok((s, info_dict(py, 1.0, None)?))
     }
 
     /// Takes an action; returns `(obs, reward, terminated, truncated, info)`.
     fn step<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         action: i64,
     ) -> PyResult<(usize, f64, bool, bool, Bound<'py, PyDict>)> {
         let a = usize::try_from(action).map_err(|_| gridworld_err(Error::InvalidAction(action)))?;
-        let st = self.env.step(a).map_err(gridworld_err)?;
+        let st = self.with_env(py, |e| e.step(a)).map_err(gridworld_err)?;
         Ok((
             st.obs,
             st.reward,
@@ -341,8 +352,9 @@ impl PyGridWorld {
 
     /// The map as text with the agent highlighted.
     #[pyo3(signature = (color = false))]
-    fn render(&self, color: bool) -> String {
-        self.world.map().render(&RenderOptions { agent: Some(self.env.state()), path: &[], color })
+    fn render(&self, py: Python<'_>, color: bool) -> String {
+        let agent = self.with_env(py, |e| e.state());
+        self.world.map().render(&RenderOptions { agent: Some(agent), path: &[], color })
     }
 
     /// A copy of this world with another wind probability.

@@ -69,38 +69,66 @@ fn soft_value_iteration<'py>(
     let world = world.world.clone();
     let r = vector(&state_reward);
     let params = SoftViParams { gamma, horizon, tol, max_iter };
-    let soft = py.detach(|| eirl_rl::soft_value_iteration(&world, &r, &params)).map_err(rl_err)?;
+    let soft =
+        crate::interrupt::run(py, || eirl_rl::soft_value_iteration(&world, &r, &params))?.map_err(rl_err)?;
     soft_arrays(py, soft)
 }
 
 /// The state occupancy `D(s) = Σ_t γ^t P(s_t = s)` (float64, S) of the stochastic policy `pi`
 /// from the start state, a terminal state counted once at entry: discounted with `pi` of shape
-/// (S, 4), or over t = 0 … H with a `horizon` and `pi` of shape (S, 4) or (H, S, 4).
+/// (S, 4), or over t = 0 … H with a `horizon` and `pi` of shape (S, 4) or (H, S, 4). A float32
+/// `pi` is accepted within float32 rounding (its rows renormalised).
 #[pyfunction]
 #[pyo3(signature = (world, pi, gamma = 0.9, horizon = None))]
 fn state_occupancy<'py>(
     py: Python<'py>,
     world: PyRef<'_, PyGridWorld>,
-    pi: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    pi: &Bound<'py, PyAny>,
     gamma: f64,
     horizon: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    // A float32 (or float16) policy's rows sum to 1 only within its own rounding, above the
+    // core's 1e-9: such rows within F32_ROUNDING of 1 are renormalised in float64 (issue 22).
+    const F32_ROUNDING: f64 = 1e-6;
+    let narrow = pi.getattr("dtype").is_ok_and(|d| {
+        d.getattr("kind").and_then(|k| k.extract::<String>()).is_ok_and(|k| k == "f")
+            && d.getattr("itemsize").and_then(|k| k.extract::<usize>()).is_ok_and(|n| n < 8)
+    });
+    let pi: PyArrayLikeDyn<'py, f64, AllowTypeChange> = pi.extract()?;
     let view = pi.as_array();
     let shape = view.shape().to_vec();
     if shape.last() != Some(&4) || !(2..=3).contains(&shape.len()) {
         return Err(invalid(format!("pi must have shape (S, 4) or (H, S, 4), got {shape:?}")));
     }
     let world = world.world.clone();
-    // A contiguous policy of up to IN_PLACE entries is read where it lies, with the GIL held (so
-    // no Python thread can change it meanwhile; a few milliseconds at most): copying it into
-    // fresh memory would cost more than the computation. A larger or strided one is copied and
-    // the GIL released.
+    // A contiguous policy of up to IN_PLACE entries, summed over up to IN_PLACE_WORK
+    // state-steps, is read where it lies, with the GIL held (so no Python thread can change it
+    // meanwhile; a few milliseconds at most): copying it into fresh memory would cost more than
+    // the computation. A larger or strided one, or a longer sum, is copied and run interruptibly
+    // (Ctrl-C stops it), the GIL released.
     const IN_PLACE: usize = 1 << 20;
+    const IN_PLACE_WORK: usize = 1 << 22;
+    // The steps of the sum: the horizon, or about those a discounted series needs to leave 1e-12
+    // of the mass (γ^t · γ/(1−γ) < 1e-12; a bad γ gives 0 here and the core's error).
+    let steps = horizon.unwrap_or_else(|| {
+        if gamma > 0.0 { ((1e-12 * (1.0 - gamma) / gamma).ln() / gamma.ln()).ceil() as usize } else { 1 }
+    });
+    let short = steps.saturating_mul(world.n_states()) <= IN_PLACE_WORK;
     let d = match view.as_slice() {
-        Some(probs) if probs.len() <= IN_PLACE => eirl_rl::state_occupancy(&world, probs, gamma, horizon),
+        Some(probs) if probs.len() <= IN_PLACE && short && !narrow => {
+            eirl_rl::state_occupancy(&world, probs, gamma, horizon)
+        }
         _ => {
-            let probs: Vec<f64> = view.iter().copied().collect();
-            py.detach(|| eirl_rl::state_occupancy(&world, &probs, gamma, horizon))
+            let mut probs: Vec<f64> = view.iter().copied().collect();
+            if narrow {
+                for row in probs.chunks_exact_mut(4) {
+                    let sum: f64 = row.iter().sum();
+                    if row.iter().all(|&x| x >= 0.0) && (sum - 1.0).abs() <= F32_ROUNDING {
+                        row.iter_mut().for_each(|x| *x /= sum);
+                    }
+                }
+            }
+            crate::interrupt::run(py, || eirl_rl::state_occupancy(&world, &probs, gamma, horizon))?
         }
     }
     .map_err(rl_err)?;

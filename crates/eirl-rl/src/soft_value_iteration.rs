@@ -16,6 +16,7 @@
 
 use crate::error::{Error, Result, ensure};
 use crate::reward::Reward;
+use eirl_gridworld::limits::{self, INTERRUPT_EVERY};
 use eirl_gridworld::{FactoredModel, GridWorld};
 use multiversion::multiversion;
 
@@ -487,9 +488,11 @@ fn backward(
     values: &mut [f64],
     q: &mut [f64],
     policy: &mut [f64],
-) {
+) -> Result<()> {
     let n = r.len();
     let mut scratch = Scratch::new(live.len());
+    // Work (states backed up) since the last interruption check.
+    let mut work = 0usize;
     // w = r + γ V_{t+1}, from V_H = 0; y = W w under wind.
     let mut w = r.to_vec();
     w.push(0.0);
@@ -508,7 +511,13 @@ fn backward(
         for ((wt, &rt), &vt) in w.iter_mut().zip(r).zip(v_t.iter()) {
             *wt = rt + gamma * vt;
         }
+        work += n;
+        if work >= INTERRUPT_EVERY {
+            work = 0;
+            limits::check_interrupt()?;
+        }
     }
+    Ok(())
 }
 
 /// The discounted Gauss–Seidel sweeps over the live states in place on `v`, until
@@ -520,11 +529,24 @@ fn backward(
     "x86_64+avx",
     "aarch64+neon"
 ))]
-fn sweeps(ell: &Ell, live: &[usize], gamma: f64, tol: f64, max_iter: usize, v: &mut [f64]) -> (usize, f64) {
+fn sweeps(
+    ell: &Ell,
+    live: &[usize],
+    gamma: f64,
+    tol: f64,
+    max_iter: usize,
+    v: &mut [f64],
+) -> Result<(usize, f64)> {
     let factor = if gamma > 0.0 { gamma / (1.0 - gamma) } else { 0.0 };
     let mut iterations = 0;
     let mut residual = f64::INFINITY;
+    let mut work = 0usize;
     while iterations < max_iter {
+        work += live.len().max(1);
+        if work >= INTERRUPT_EVERY {
+            work = 0;
+            limits::check_interrupt()?;
+        }
         iterations += 1;
         residual = 0.0;
         for &s in live {
@@ -536,7 +558,7 @@ fn sweeps(ell: &Ell, live: &[usize], gamma: f64, tol: f64, max_iter: usize, v: &
             break;
         }
     }
-    (iterations, residual)
+    Ok((iterations, residual))
 }
 
 /// Soft value iteration for the per-state entry reward `state_reward` (one finite value per
@@ -596,9 +618,19 @@ pub fn soft_value_iteration_from(
     let (live, terminal): (Vec<usize>, Vec<usize>) = (0..n).partition(|&s| !map.is_terminal(s));
     match params.horizon {
         Some(h) => {
-            let mut values = vec![0.0; h * n];
-            let mut q = vec![0.0; h * n * 4];
-            let mut policy = vec![0.0; h * n * 4];
+            // H × S values and H × S × 4 Q and π: sized from the caller's horizon, so checked
+            // against the size policy before anything is allocated.
+            let hn4 = limits::checked_product(
+                "soft value iteration's Q (horizon × states × 4 f64 entries)",
+                h,
+                4 * n,
+                limits::MAX_BUFFER_BYTES / std::mem::size_of::<f64>(),
+            )?;
+            let hn = hn4 / 4;
+            let mut values = limits::try_filled("soft value iteration's values (horizon × states)", hn, 0.0)?;
+            let mut q = limits::try_filled("soft value iteration's Q (horizon × states × 4)", hn4, 0.0)?;
+            let mut policy =
+                limits::try_filled("soft value iteration's policy (horizon × states × 4)", hn4, 0.0)?;
             match Push::new(world, &live)? {
                 Some((moves, push)) => backward(
                     &moves,
@@ -610,10 +642,10 @@ pub fn soft_value_iteration_from(
                     &mut values,
                     &mut q,
                     &mut policy,
-                ),
+                )?,
                 None => {
                     let rows = Rows::new(world, &live);
-                    backward(&rows, None, &live, &terminal, r, gamma, &mut values, &mut q, &mut policy)
+                    backward(&rows, None, &live, &terminal, r, gamma, &mut values, &mut q, &mut policy)?;
                 }
             }
             Ok(SoftValueIteration {
@@ -639,7 +671,7 @@ pub fn soft_value_iteration_from(
             // no per-target re-reads) is the faster one on deterministic maps, where the grouped
             // one would do four times the work.
             let ell = Ell::new(world, r);
-            let (iterations, residual) = sweeps(&ell, &live, gamma, params.tol, params.max_iter, &mut v);
+            let (iterations, residual) = sweeps(&ell, &live, gamma, params.tol, params.max_iter, &mut v)?;
             let factor = if gamma > 0.0 { gamma / (1.0 - gamma) } else { 0.0 };
             if residual.is_nan() || residual * factor >= params.tol {
                 return Err(Error::NotConverged { iterations, residual, tol: params.tol });
@@ -661,7 +693,7 @@ pub fn soft_value_iteration_from(
 fn check_stochastic(policy: &[f64], n: usize, horizon: Option<usize>) -> Result<usize> {
     let slices = if policy.len() == 4 * n {
         1
-    } else if let Some(h) = horizon.filter(|&h| policy.len() == h * 4 * n) {
+    } else if let Some(h) = horizon.filter(|&h| policy.len() as u128 == h as u128 * 4 * n as u128) {
         h
     } else {
         let expected = match horizon {
@@ -780,9 +812,14 @@ fn occupancy_sum(
         None => rows.propagate(live, pi, gamma, x, next),
     };
     x[start] = 1.0;
+    // Steps between two interruption checks (each step touches every state).
+    let check_every = (INTERRUPT_EVERY / n.max(1)).max(1);
     match horizon {
         Some(h) => {
             for t in 0..=h {
+                if t % check_every == check_every - 1 {
+                    limits::check_interrupt()?;
+                }
                 d.iter_mut().zip(&x).for_each(|(d, x)| *d += x);
                 if t == h {
                     break;
@@ -796,7 +833,10 @@ fn occupancy_sum(
         }
         None => {
             let factor = if gamma > 0.0 { gamma / (1.0 - gamma) } else { 0.0 };
-            for _ in 0..MAX_TERMS {
+            for t in 0..MAX_TERMS {
+                if t % check_every == check_every - 1 {
+                    limits::check_interrupt()?;
+                }
                 let mut mass = 0.0;
                 for (d, &xs) in d.iter_mut().zip(&x) {
                     *d += xs;

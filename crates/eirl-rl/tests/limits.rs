@@ -79,3 +79,31 @@ fn value_iteration_stops_on_the_flag() {
         }
     }
 }
+
+#[test]
+fn soft_solves_and_the_occupancy_stop_on_the_flag() {
+    let world = GridWorld::deterministic(GridMap::builtin("8x8").unwrap()).unwrap();
+    let windy = world.with_dynamics(eirl_gridworld::Dynamics { wind: 0.1, ..*world.dynamics() }).unwrap();
+    let pi = vec![0.25; 4 * world.n_states()];
+    for w in [&world, &windy] {
+        let e = stopped_after(|| eirl_rl::state_occupancy(w, &pi, 0.9, Some(usize::MAX))).unwrap_err();
+        assert_eq!(e, Error::GridWorld(GwError::Interrupted));
+    }
+    let big = GridWorld::deterministic(GridMap::random(256, 1.0, 0).unwrap()).unwrap();
+    let r = vec![0.0; big.n_states()];
+    let params = eirl_rl::SoftViParams { gamma: 0.999_999, tol: 1e-300, max_iter: usize::MAX, horizon: None };
+    let e = stopped_after(|| eirl_rl::soft_value_iteration(&big, &r, &params)).unwrap_err();
+    assert_eq!(e, Error::GridWorld(GwError::Interrupted));
+}
+
+#[test]
+fn finite_horizons_too_large_for_memory_are_size_errors() {
+    let world = GridWorld::deterministic(GridMap::builtin("8x8").unwrap()).unwrap();
+    let r = vec![0.0; world.n_states()];
+    for h in [10_000_000, 1_000_000_000_000, usize::MAX] {
+        let params = eirl_rl::SoftViParams { horizon: Some(h), ..Default::default() };
+        let e = eirl_rl::soft_value_iteration(&world, &r, &params).unwrap_err();
+        assert!(matches!(e, Error::GridWorld(GwError::SizeLimit { .. })), "{h}: {e}");
+        assert!(e.to_string().contains("horizon"), "{e}");
+    }
+}

@@ -74,9 +74,14 @@ pub fn expand_map_spec(spec: &str) -> Result<Vec<String>> {
     if a > b {
         return Err(bad(spec, format!("seed range {a}-{b} is inverted (write the smaller seed first)")));
     }
-    let count = b - a + 1;
-    if count > MAX_MAPS as u64 {
-        return Err(bad(spec, format!("{count} maps in one range (at most {MAX_MAPS})")));
+    // In 128 bits: the range 0-18446744073709551615 holds 2⁶⁴ seeds, one more than a u64 counts
+    // (the count wrapped to 0, passed the limit, and the expansion panicked "capacity overflow").
+    let count = u128::from(b - a) + 1;
+    if count > MAX_MAPS as u128 {
+        return Err(bad(
+            spec,
+            format!("{count} maps in one range (at most {MAX_MAPS}: give a shorter seed range)"),
+        ));
     }
     Ok((a..=b).map(|s| format!("random:{n}:{p}:{s}")).collect())
 }
@@ -116,6 +121,10 @@ mod tests {
         {
             assert!(expand_map_spec(bad).is_err(), "{bad}");
         }
+        // The whole u64 range: 2⁶⁴ maps, refused by count (it wrapped to 0 and panicked).
+        let e = expand_map_spec("random:8:0.8:0-18446744073709551615").unwrap_err().to_string();
+        assert!(e.contains("18446744073709551616 maps"), "{e}");
+        assert!(expand_map_spec("random:8:0.8:18446744073709551615").unwrap().len() == 1);
         let e = expand_map_spec("random:8:0.8:9-2").unwrap_err().to_string();
         assert!(e.contains("inverted"), "{e}");
         assert!(load_map_spec("random:8:0.8:1-3").is_err());
