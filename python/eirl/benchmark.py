@@ -668,6 +668,14 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--fixed-method", default=None, help="tradeoff: the method fixed in advance (default mce)")
     p.add_argument("--no-paper", action="store_true", help="tradeoff: skip the paper-protocol row")
     p.add_argument(
+        "--executor",
+        choices=("serial", "process", "ray"),
+        default=None,
+        help="tradeoff: where the source seeds are learned: serial (threads here, default), process "
+        "(--jobs processes) or ray (a local cluster of --jobs CPUs, or --ray-address); the same bytes",
+    )
+    p.add_argument("--ray-address", default=None, help="tradeoff: join this Ray cluster (HOST:PORT or 'auto')")
+    p.add_argument(
         "--winds", type=stages.parse_winds, default=DEFAULT_WINDS, help="wind levels (default 0,0.1,0.2,0.3)"
     )
     p.add_argument("--demos", type=Path, help="learn from this demonstration set (MCAP) on --source-map")
@@ -706,8 +714,14 @@ def run(args: argparse.Namespace) -> int:
     """``eirl transfer``: validates every option, runs, then writes the folder atomically."""
     from .demo import find_decoder
 
-    tradeoff_only = ("operator_risk", "source_seeds", "methods", "fixed_method")
+    tradeoff_only = ("operator_risk", "source_seeds", "methods", "fixed_method", "executor", "ray_address")
     if args.protocol == "tradeoff":
+        from .train.cli import check_executor
+
+        if args.executor is not None:
+            check_executor(args)
+        elif args.ray_address is not None:
+            raise ValueError("--ray-address needs --executor ray")
         return _tradeoff.run(args)
     given = [n for n in tradeoff_only if getattr(args, n) is not None] + (["no_paper"] if args.no_paper else [])
     if given:

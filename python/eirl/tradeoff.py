@@ -109,9 +109,38 @@ def config(
     return cfg
 
 
-def run_benchmark(cfg: dict[str, Any], jobs: int = 0) -> dict[str, Any]:
-    """Runs the benchmark on ``cfg`` (see :func:`config`) and returns ``results.json``'s content."""
-    return json.loads(_eirl.tradeoff_run(json.dumps(cfg), jobs))
+def _learn_seed(cfg_json: str, seed: int, threads: int) -> str:
+    """One executor unit: the runs of one source seed (JSON)."""
+    cfg = json.loads(cfg_json)
+    cfg["source_seeds"] = [seed]
+    return _eirl.tradeoff_learn(json.dumps(cfg), threads)
+
+
+def run_benchmark(
+    cfg: dict[str, Any],
+    jobs: int = 0,
+    executor: str = "serial",
+    address: str | None = None,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Runs the benchmark on ``cfg`` (see :func:`config`) and returns ``results.json``'s content.
+
+    ``serial`` runs everything here on ``jobs`` threads (0: all cores). ``process`` and ``ray``
+    learn each source seed as its own unit (``jobs`` worker processes, or Ray tasks on the local
+    or ``address`` cluster), then finish here; every executor gives the same bytes.
+    """
+    text = json.dumps(cfg)
+    if executor == "serial":
+        return json.loads(_eirl.tradeoff_run(text, jobs))
+    from .train.executors import run_units
+
+    units = {seed: (seed, 1) for seed in cfg["source_seeds"]}
+    done = run_units(
+        _learn_seed, (text,), units, executor=executor, jobs=max(jobs, 1), address=address,
+        progress=progress, desc="source seeds",
+    )  # fmt: skip
+    runs = [r for seed in cfg["source_seeds"] for r in json.loads(done[seed])]
+    return json.loads(_eirl.tradeoff_finish(text, json.dumps(runs), jobs))
 
 
 def _f(x: float | None, digits: int = 3) -> str:
@@ -207,7 +236,8 @@ def run(args: Any) -> int:
             file=__import__("sys").stderr,
         )
     start = time.perf_counter()
-    res = run_benchmark(cfg, args.jobs)
+    executor = getattr(args, "executor", None) or "serial"
+    res = run_benchmark(cfg, args.jobs, executor, getattr(args, "ray_address", None), progress=not args.quiet)
     elapsed = time.perf_counter() - start
     with stages.atomic_dir(args.out, args.force) as tmp:
         stages.write_atomic(Path(tmp) / "results.json", json.dumps(res, indent=1, sort_keys=True) + "\n")
@@ -263,7 +293,9 @@ def readme_paragraph(res: dict[str, Any]) -> str:
         f"On {len(res['maps'])} held-out maps (`{'`, `'.join(res['settings']['maps'])}`) and {n_seeds} source seeds, "
         f"{fixed} (fixed in advance) has a worst regret of {t['regret']['value']:.3f} over the risk-averse types "
         f"(median over seeds; {per_type}), against {worst_guess:.3f} for the best single hand-written guess "
-        f"(ρ_g = {g:.3g}, chosen on the held-out maps themselves) and 1 for A*; the other methods' worst: "
+        f"(ρ_g = {g:.3g}, chosen on the held-out maps themselves; "
+        f"{'at or above' if t['discriminates']['met'] else 'below'} the 0.2 a discriminating benchmark should cost "
+        f"a fixed guess) and 1 for A*; the other methods' worst: "
         f"{', '.join(others)}. EPIC to the true reward is at most {t['epic']['value']:.3f} "
         f"({'met' if t['epic']['met'] else 'missing'} the 0.15 target), the goal is reached on "
         f"{100 * t['goal']['value']:.0f} % of the maps A* reaches, and the risk-neutral control plans risk-blind "

@@ -19,6 +19,17 @@ fn to_json<T: serde::Serialize>(value: &T) -> PyResult<String> {
     serde_json::to_string(value).map_err(|e| json_err("report", e))
 }
 
+/// `run` on a rayon pool of `threads` threads (0: rayon's default pool).
+fn on_threads<T: Send>(threads: usize, run: impl FnOnce() -> T + Send) -> T {
+    match threads {
+        0 => run(),
+        n => match rayon::ThreadPoolBuilder::new().num_threads(n).build() {
+            Ok(pool) => pool.install(run),
+            Err(_) => run(),
+        },
+    }
+}
+
 /// The single-map specifications of a specification (`random:N:p:A-B` expanded).
 #[pyfunction]
 fn transfer_expand(spec: &str) -> PyResult<Vec<String>> {
@@ -52,13 +63,7 @@ fn transfer_learn(
 fn transfer_maps(py: Python<'_>, setup: &str, specs: Vec<String>, threads: usize) -> PyResult<String> {
     let setup: MapSetup = from_json("map setup", setup)?;
     let run = || transfer::evaluate_maps(&specs, &setup);
-    let maps = crate::interrupt::run(py, || match threads {
-        0 => run(),
-        n => match rayon::ThreadPoolBuilder::new().num_threads(n).build() {
-            Ok(pool) => pool.install(run),
-            Err(_) => run(),
-        },
-    })?
+    let maps = crate::interrupt::run(py, || on_threads(threads, run))?
     .map_err(irl_err)?;
     to_json(&maps)
 }
@@ -78,13 +83,31 @@ fn transfer_summary(py: Python<'_>, maps: &str) -> PyResult<String> {
 fn tradeoff_run(py: Python<'_>, config: &str, threads: usize) -> PyResult<String> {
     let cfg: transfer::tradeoff::TradeoffConfig = from_json("trade-off settings", config)?;
     let run = || transfer::tradeoff::run_tradeoff(&cfg);
-    let result = crate::interrupt::run(py, || match threads {
-        0 => run(),
-        n => match rayon::ThreadPoolBuilder::new().num_threads(n).build() {
-            Ok(pool) => pool.install(run),
-            Err(_) => run(),
-        },
-    })?
+    let result = crate::interrupt::run(py, || on_threads(threads, run))?
+    .map_err(irl_err)?;
+    to_json(&result)
+}
+
+/// The trade-off runs of `config` learned on its source seeds only (JSON list of `Run`), for an
+/// executor that splits the seeds over processes; [`tradeoff_finish`] completes them.
+#[pyfunction]
+#[pyo3(signature = (config, threads=0))]
+fn tradeoff_learn(py: Python<'_>, config: &str, threads: usize) -> PyResult<String> {
+    let cfg: transfer::tradeoff::TradeoffConfig = from_json("trade-off settings", config)?;
+    let run = || transfer::tradeoff::learn_runs(&cfg);
+    let runs = crate::interrupt::run(py, || on_threads(threads, run))?
+    .map_err(irl_err)?;
+    to_json(&runs)
+}
+
+/// The whole trade-off result from runs learned by [`tradeoff_learn`] (any split of the seeds).
+#[pyfunction]
+#[pyo3(signature = (config, runs, threads=0))]
+fn tradeoff_finish(py: Python<'_>, config: &str, runs: &str, threads: usize) -> PyResult<String> {
+    let cfg: transfer::tradeoff::TradeoffConfig = from_json("trade-off settings", config)?;
+    let runs: Vec<transfer::tradeoff::Run> = from_json("trade-off runs", runs)?;
+    let run = || transfer::tradeoff::finish_tradeoff(&cfg, runs);
+    let result = crate::interrupt::run(py, || on_threads(threads, run))?
     .map_err(irl_err)?;
     to_json(&result)
 }
@@ -102,5 +125,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(transfer_summary, m)?)?;
     m.add_function(wrap_pyfunction!(tradeoff_run, m)?)?;
     m.add_function(wrap_pyfunction!(tradeoff_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(tradeoff_learn, m)?)?;
+    m.add_function(wrap_pyfunction!(tradeoff_finish, m)?)?;
     Ok(())
 }

@@ -47,6 +47,31 @@ def check_ray() -> None:
         raise ImportError("--executor ray needs the `ray` extra (ray missing): pip install 'eirl[ray]'")
 
 
+#: Seconds to wait for a typed Ray address to accept a connection.
+CONNECT_TIMEOUT_S = 10.0
+
+
+def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Raises ``ConnectionError`` in one line unless ``HOST:PORT`` (or ``ray://HOST:PORT``)
+    accepts a TCP connection within ``timeout`` seconds; ``auto`` is left to Ray."""
+    import socket
+
+    if address == "auto":
+        return
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"--ray-address {address!r}: write HOST:PORT, ray://HOST:PORT or auto")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            pass
+    except OSError as e:
+        raise ConnectionError(
+            f"--ray-address {address}: nothing answers there within {timeout:g} s ({e.strerror or e}); "
+            "start the cluster (ray start --head) or check the address"
+        ) from None
+
+
 def _one_line(e: BaseException) -> str:
     cause = getattr(e, "cause", None)  # Ray's RayTaskError wraps the unit's own exception
     if isinstance(cause, BaseException):
@@ -185,9 +210,13 @@ def _process(
 def _ray_call(fn: Callable[..., Any], threads: int, args: tuple[Any, ...], *shared: Any) -> Any:
     """The Ray task: ``shared`` arrives from the object store (numpy arrays read-only, zero-copy)."""
     import numpy as np
-    import torch
 
-    torch.set_num_threads(threads)
+    try:
+        import torch
+
+        torch.set_num_threads(threads)
+    except ImportError:  # units that do not train (the trade-off benchmark's) need no torch
+        pass
     # torch.from_numpy warns on (and must not write to) the store's read-only buffers: copy those.
     shared = tuple(np.array(s) if isinstance(s, np.ndarray) and not s.flags.writeable else s for s in shared)
     return fn(*shared, *args)
@@ -213,6 +242,7 @@ def _ray(
         if address is None:
             ray.init(num_cpus=jobs, include_dashboard=False, logging_level=logging.WARNING)
         else:
+            check_reachable(address)
             ray.init(address=address, logging_level=logging.WARNING)
         started = True
     try:

@@ -720,6 +720,13 @@ impl MapSetup {
         if self.shaped_seeds == 0 {
             return bad("shaped_seeds", "0".into(), "at least one seed of shaped Q-learning");
         }
+        // One report per seed and map (path, winds): checked before anything is reserved.
+        eirl_gridworld::limits::checked_product(
+            "shaped Q-learning seeds × their reports",
+            self.shaped_seeds,
+            std::mem::size_of::<MethodReport>() + 4096,
+            eirl_gridworld::limits::MAX_BUFFER_BYTES,
+        )?;
         OperatorModel { reward: self.operator.into(), ..Default::default() }.check()
     }
 
@@ -1106,7 +1113,7 @@ pub fn evaluate_map(spec: &str, setup: &MapSetup) -> Result<MapReport> {
     let shaped_r = scaled_reward(&map, &shaped_schedule.state_rewards(&map), planning.scale);
     let shaped_vi = ctx.time("value_iteration", || vi_policy(&ctx.calm, &shaped_r, planning.gamma))?;
     methods.insert("shaped_vi".into(), ctx.report(&shaped_vi, keep)?);
-    let mut seeds = Vec::with_capacity(setup.shaped_seeds);
+    let mut seeds = eirl_gridworld::limits::try_vec("shaped Q-learning's seeds", setup.shaped_seeds)?;
     for seed in 0..setup.shaped_seeds as u64 {
         let q = ctx.time("q_learning", || {
             q_learning(

@@ -1189,8 +1189,52 @@ fn best_guess_on(cfg: &TradeoffConfig, ctxs: &[TargetCtx]) -> (f64, f64) {
 /// As [`learn_runs`], [`target_specs`] and [`evaluate_runs`].
 pub fn run_tradeoff(cfg: &TradeoffConfig) -> Result<TradeoffResult> {
     cfg.check()?;
+    target_specs(cfg)?;
+    let runs = learn_runs(cfg)?;
+    finish_tradeoff(cfg, runs)
+}
+
+/// The benchmark from runs learned elsewhere (e.g. [`learn_runs`] on each source seed in its own
+/// process): targets, baselines, best guess, summary, the paper rows and the perturbation. The
+/// runs are put in the configuration's order, so any split gives the bytes of [`run_tradeoff`].
+///
+/// # Errors
+/// As [`run_tradeoff`]; [`Error::InvalidParameter`] when `runs` are not exactly one per
+/// (operator type, source seed, method) of `cfg`.
+pub fn finish_tradeoff(cfg: &TradeoffConfig, mut runs: Vec<Run>) -> Result<TradeoffResult> {
+    cfg.check()?;
     let specs = target_specs(cfg)?;
-    let mut runs = learn_runs(cfg)?;
+    let key = |r: &Run| -> Option<(usize, usize, usize)> {
+        Some((
+            cfg.operators.iter().position(|o| o.name == r.operator.name)?,
+            cfg.source_seeds.iter().position(|&s| s == r.source_seed)?,
+            cfg.methods.iter().position(|m| *m == r.method)?,
+        ))
+    };
+    let mut keys: Vec<(usize, usize, usize)> = runs
+        .iter()
+        .map(|r| {
+            key(r).ok_or_else(|| {
+                bad(
+                    "runs",
+                    format!("{} / {} / {}", r.operator.name, r.source_seed, r.method),
+                    "a run that is not in the settings",
+                )
+            })
+        })
+        .collect::<Result<_>>()?;
+    keys.sort_unstable();
+    keys.dedup();
+    if keys.len() != runs.len()
+        || runs.len() != cfg.operators.len() * cfg.source_seeds.len() * cfg.methods.len()
+    {
+        return Err(bad(
+            "runs",
+            runs.len().to_string(),
+            "give exactly one run per operator type, source seed and method",
+        ));
+    }
+    runs.sort_by_key(|r| key(r).unwrap_or_default());
     let mut maps = evaluate_runs(cfg, &mut runs, &specs)?;
     let ctxs: Vec<TargetCtx> =
         specs.par_iter().map(|s| target_ctx(s, &cfg.operators)).collect::<Result<_>>()?;
