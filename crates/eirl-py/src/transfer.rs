@@ -63,8 +63,7 @@ fn transfer_learn(
 fn transfer_maps(py: Python<'_>, setup: &str, specs: Vec<String>, threads: usize) -> PyResult<String> {
     let setup: MapSetup = from_json("map setup", setup)?;
     let run = || transfer::evaluate_maps(&specs, &setup);
-    let maps = crate::interrupt::run(py, || on_threads(threads, run))?
-    .map_err(irl_err)?;
+    let maps = crate::interrupt::run(py, || on_threads(threads, run))?.map_err(irl_err)?;
     to_json(&maps)
 }
 
@@ -83,8 +82,7 @@ fn transfer_summary(py: Python<'_>, maps: &str) -> PyResult<String> {
 fn tradeoff_run(py: Python<'_>, config: &str, threads: usize) -> PyResult<String> {
     let cfg: transfer::tradeoff::TradeoffConfig = from_json("trade-off settings", config)?;
     let run = || transfer::tradeoff::run_tradeoff(&cfg);
-    let result = crate::interrupt::run(py, || on_threads(threads, run))?
-    .map_err(irl_err)?;
+    let result = crate::interrupt::run(py, || on_threads(threads, run))?.map_err(irl_err)?;
     to_json(&result)
 }
 
@@ -95,8 +93,7 @@ fn tradeoff_run(py: Python<'_>, config: &str, threads: usize) -> PyResult<String
 fn tradeoff_learn(py: Python<'_>, config: &str, threads: usize) -> PyResult<String> {
     let cfg: transfer::tradeoff::TradeoffConfig = from_json("trade-off settings", config)?;
     let run = || transfer::tradeoff::learn_runs(&cfg);
-    let runs = crate::interrupt::run(py, || on_threads(threads, run))?
-    .map_err(irl_err)?;
+    let runs = crate::interrupt::run(py, || on_threads(threads, run))?.map_err(irl_err)?;
     to_json(&runs)
 }
 
@@ -107,8 +104,7 @@ fn tradeoff_finish(py: Python<'_>, config: &str, runs: &str, threads: usize) -> 
     let cfg: transfer::tradeoff::TradeoffConfig = from_json("trade-off settings", config)?;
     let runs: Vec<transfer::tradeoff::Run> = from_json("trade-off runs", runs)?;
     let run = || transfer::tradeoff::finish_tradeoff(&cfg, runs);
-    let result = crate::interrupt::run(py, || on_threads(threads, run))?
-    .map_err(irl_err)?;
+    let result = crate::interrupt::run(py, || on_threads(threads, run))?.map_err(irl_err)?;
     to_json(&result)
 }
 
