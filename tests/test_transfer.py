@@ -58,6 +58,13 @@ def test_invariants(small: eirl.TransferResult) -> None:
         grid = eirl.GridMap.parse(m.map)
         assert m.shortest == len(eirl.astar(grid)) - 1
         assert abs(m.methods["oracle"].evd) < 1e-6  # the ceiling, up to solver tolerance
+        # EVD against A*'s own shortfall: A* scores 1 on it by definition, the oracle 0.
+        a = m.methods["astar"]
+        if m.v_star - m.v_astar > 1e-9:
+            assert a.normalized_evd_astar == pytest.approx(1.0, abs=1e-6)
+            assert abs(m.methods["oracle"].normalized_evd_astar) < 1e-4
+        else:
+            assert a.normalized_evd_astar is None
         o = m.methods["astar"].orders
         assert o["min"] <= o["mean"] <= o["max"]
         assert len(o["risks"]) == 24
@@ -227,3 +234,14 @@ def test_mce_is_a_reward_method_of_the_benchmark() -> None:
     assert res.source["rewards"][0]["status"] in ("converged", "max_iterations")
     with pytest.raises(ValueError, match="one map"):
         eirl.transfer(["random:8:0.8:420"], method="mce", train_maps=["random:8:0.8:601"], **dict(FAST, channels=[]))
+
+
+@pytest.mark.parametrize("maps", [["8x8"], ["random:16:0.8:100", "8x8"]])
+def test_a_target_that_is_the_source_map_is_refused(tmp_path: Path, maps: list[str]) -> None:
+    r = cli("--maps", *maps, "--no-channels", "--out", "t", cwd=tmp_path)
+    assert r.returncode != 0 and "held-out" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "t").exists()
+    # The same map written to a file is the same map.
+    (tmp_path / "src.map").write_text("\n".join(eirl.GridMap.load("random:12:0.8:7").to_rows()) + "\n")
+    r = cli("--source-map", "src.map", "--maps", "random:12:0.8:7", "--no-channels", "--out", "t", cwd=tmp_path)
+    assert r.returncode != 0 and "held-out" in r.stderr, r.stderr

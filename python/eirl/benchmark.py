@@ -93,6 +93,7 @@ class MethodResult:
     path: list[int]
     orders: dict[str, Any] | None = None
     seeds: dict[str, Any] | None = None
+    normalized_evd_astar: float | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> MethodResult:
@@ -113,6 +114,7 @@ class MapResult:
     v_uniform: float
     methods: dict[str, MethodResult]
     channels: dict[str, MethodResult]
+    v_astar: float | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> MapResult:
@@ -203,6 +205,30 @@ def check_train_maps(specs: Sequence[str], train_maps: Sequence[str], method: st
     return train
 
 
+def check_held_out(specs: Sequence[str], source_map: str, train: Sequence[str]) -> None:
+    """Refuses a target map that is the source map or a training map (compared cell by cell, so
+    ``8x8`` and a file holding the same rows are the same map): it would not be held out."""
+    import re
+
+    sources: dict[tuple[str, ...], str] = {}
+    for spec in [source_map, *train]:
+        sources.setdefault(tuple(eirl.GridMap.load(spec).to_rows()), spec)
+    sides = {len(rows) for rows in sources}
+    for spec in specs:
+        m = re.fullmatch(r"random:(\d+):.*", spec)
+        if m and int(m.group(1)) not in sides:
+            continue  # a random map of another size cannot be a source map
+        try:
+            rows = tuple(eirl.GridMap.load(spec).to_rows())
+        except (OSError, ValueError):
+            continue  # a bad target is reported by the benchmark's own reader, in its words
+        if rows in sources:
+            raise ValueError(
+                f"target map {spec} is the same map as the source {sources[rows]}: the benchmark needs held-out "
+                "maps (drop it from --maps, or choose another --source-map)"
+            )
+
+
 class Progress:
     """A progress bar on stderr (``[####......] 12/60 maps``); silent when ``quiet``."""
 
@@ -283,6 +309,7 @@ def transfer(
     t0 = time.perf_counter()
     sweep = list(decoder_channels(decoder) if channels is None else channels)
     train = check_train_maps(specs, train_maps, method)
+    check_held_out(specs, source_map, train)
     source_cfg = {"map": source_map, "train_maps": train, "method": method, "seed": seed}
     channel = {"name": "file"} if demos is not None else {"name": "perfect"}
     src = json.loads(_eirl.transfer_learn(json.dumps(source_cfg), json.dumps(channel), json.dumps(sweep), demos))
@@ -741,7 +768,7 @@ def run(args: argparse.Namespace) -> int:
     if any(w >= 1.0 for w in args.winds):
         raise ValueError(f"--winds {args.winds}: a wind must be below 1")
     specs = expand_maps(args.maps)
-    check_train_maps(specs, args.train_maps, args.method)
+    check_held_out(specs, args.source_map, check_train_maps(specs, args.train_maps, args.method))
     stages.check_out_dir(args.out, args.force)  # before the long run, not after
     source = eirl.GridMap.load(args.source_map)
     demos = stages.load_demos(args.demos, eirl.GridWorld(source)) if args.demos is not None else None

@@ -798,6 +798,10 @@ pub struct MethodReport {
     pub evd: Option<f64>,
     /// EVD / (V* − V^uniform).
     pub normalized_evd: Option<f64>,
+    /// EVD / (V* − V^{A*}), A* the paper's right-first order (`None` where A* is already
+    /// optimal): the normaliser the random walk's holes do not dominate.
+    #[serde(default)]
+    pub normalized_evd_astar: Option<f64>,
     /// `V^π(start)` under the operators' reward.
     pub v_start: Option<f64>,
     /// Exact evaluation per wind (keys as `format!("{w}")`, e.g. `"0.1"`).
@@ -830,6 +834,9 @@ pub struct MapReport {
     pub v_star: f64,
     /// The uniformly random policy's value.
     pub v_uniform: f64,
+    /// `V^{A*}(start)`: the paper's right-first A*, closed loop, under the operators' reward.
+    #[serde(default)]
+    pub v_astar: f64,
     /// Per method.
     pub methods: BTreeMap<String, MethodReport>,
     /// The channel sweep's rewards on this map (value iteration), by channel name.
@@ -871,6 +878,7 @@ struct MapCtx {
     truth: Vec<f64>,
     v_star: f64,
     v_uniform: f64,
+    v_astar: f64,
     risk: Vec<f64>,
     seconds: std::cell::RefCell<BTreeMap<String, f64>>,
 }
@@ -908,6 +916,7 @@ impl MapCtx {
         let v = self.time("evd", || self.value(Policy::Deterministic(policy)))?;
         let evd = self.v_star - v;
         let span = self.v_star - self.v_uniform;
+        let span_astar = self.v_star - self.v_astar;
         let mut winds = BTreeMap::new();
         for (key, w) in &self.winds {
             let ev = self.time("wind_evaluation", || wind_evaluation(w, policy, self.shortest))?;
@@ -930,6 +939,7 @@ impl MapCtx {
             risk_per_cell: risk / path.len() as f64,
             evd: Some(evd),
             normalized_evd: (span > 0.0).then(|| evd / span),
+            normalized_evd_astar: (span_astar > 1e-9).then(|| evd / span_astar),
             v_start: Some(v),
             winds,
             path: if keep_path { path } else { Vec::new() },
@@ -1080,11 +1090,15 @@ pub fn evaluate_map(spec: &str, setup: &MapSetup) -> Result<MapReport> {
         planning,
         v_star: oracle.values[map.start()],
         v_uniform: 0.0,
+        v_astar: 0.0,
         risk: map.risk_values(),
         truth,
         seconds: std::cell::RefCell::new(BTreeMap::new()),
     };
     ctx.v_uniform = ctx.value(Policy::Stochastic(&uniform))?;
+    let paper_order =
+        AstarOptions { order: [Action::Right, Action::Down, Action::Left, Action::Up], ..Default::default() };
+    ctx.v_astar = ctx.value(Policy::Deterministic(&astar_policy_with(&map, &paper_order)))?;
     ctx.seconds.borrow_mut().insert("setup".into(), t_setup.elapsed().as_secs_f64());
     let keep = setup.paths;
     let mut methods = BTreeMap::new();
@@ -1147,6 +1161,7 @@ pub fn evaluate_map(spec: &str, setup: &MapSetup) -> Result<MapReport> {
             risk_per_cell: risk / path.len() as f64,
             evd: None,
             normalized_evd: None,
+            normalized_evd_astar: None,
             v_start: None,
             winds: BTreeMap::new(),
             path: Vec::new(),
@@ -1174,6 +1189,7 @@ pub fn evaluate_map(spec: &str, setup: &MapSetup) -> Result<MapReport> {
         scale: planning.scale,
         v_star: ctx.v_star,
         v_uniform: ctx.v_uniform,
+        v_astar: ctx.v_astar,
         methods,
         channels,
         seconds: ctx.seconds.take(),

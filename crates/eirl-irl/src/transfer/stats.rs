@@ -64,6 +64,8 @@ pub struct MethodSummary {
     pub evd: Interval,
     /// Normalised EVD over all maps.
     pub normalized_evd: Interval,
+    /// EVD / (V* − V^{A*}) over the maps where A* is not already optimal.
+    pub normalized_evd_astar: Interval,
     /// Per wind (the keys of the maps' `winds`).
     pub winds: BTreeMap<String, WindSummary>,
 }
@@ -93,6 +95,9 @@ fn summarize_method(ms: &[&MethodReport]) -> MethodSummary {
         risk_per_cell: Interval::of(&reached.iter().map(|m| m.risk_per_cell).collect::<Vec<_>>()),
         evd: Interval::of(&ms.iter().filter_map(|m| m.evd).collect::<Vec<_>>()),
         normalized_evd: Interval::of(&ms.iter().filter_map(|m| m.normalized_evd).collect::<Vec<_>>()),
+        normalized_evd_astar: Interval::of(
+            &ms.iter().filter_map(|m| m.normalized_evd_astar).collect::<Vec<_>>(),
+        ),
         winds,
     }
 }
@@ -143,6 +148,7 @@ pub(super) fn spread_as_method(m: &MethodReport, spread: &super::Spread) -> Meth
         risk_per_cell: spread.risk_per_cell_mean.unwrap_or(f64::NAN),
         evd: spread.evd_mean,
         normalized_evd: spread.normalized_evd_mean,
+        normalized_evd_astar: None,
         v_start: None,
         winds: spread.winds_mean.clone(),
         path: Vec::new(),
