@@ -124,6 +124,23 @@ def test_the_command_line_writes_results_and_a_report(tmp_path: Path) -> None:
     assert [o["risk_per_level"] for o in res["settings"]["operators"]] == [0.0, 0.3, 0.3]
     assert res["settings"]["source_seeds"] == [0, 1]
     assert "target regret" in r.stdout and (tmp_path / "t" / "report.md").exists()
+    assert {"rho_hat.png", "regret.png"} <= {p.name for p in (tmp_path / "t").iterdir()}
+    # The defaults of every trade-off option (no --methods, --operator-risk, --source-seeds).
+    r = cli(
+        "--protocol",
+        "tradeoff",
+        "--maps",
+        "random:12:0.7:500",
+        "--episodes",
+        "500",
+        "--no-paper",
+        "--out",
+        "d",
+        cwd=tmp_path,
+    )
+    assert r.returncode == 0, r.stderr
+    d = json.loads((tmp_path / "d" / "results.json").read_text())["settings"]
+    assert d["methods"] == ["max-margin", "projection", "mce"] and d["source_seeds"] == list(range(10))
 
 
 @pytest.mark.parametrize(

@@ -208,13 +208,61 @@ def report_md(res: dict[str, Any]) -> str:
     return "\n".join(out) + "\n"
 
 
+def figures(folder: Path, res: dict[str, Any]) -> list[str]:
+    """``rho_hat.png`` (learned against true trade-off, every seed and method) and ``regret.png``
+    (each operator type's regret: the fixed method's median over seeds beside the baselines'),
+    into ``folder``; the names written (none without matplotlib)."""
+    from .report import _plt, _save
+
+    try:
+        plt = _plt()
+    except ImportError:
+        return []
+    ops = [o for o in res["settings"]["operators"] if o["risk_per_level"] > 0 and o["feature"] == "level"]
+    fig, ax = plt.subplots(figsize=(5.2, 4.2))
+    for k, m in enumerate(res["settings"]["methods"]):
+        xs, ys = [], []
+        for r in res["runs"]:
+            rho = (r["learned"] or {}).get("rho_hat")
+            if r["method"] == m and r["operator"]["feature"] == "level" and r["operator"]["risk_per_level"] > 0 and rho:
+                xs.append(r["operator"]["risk_per_level"] * (1 + 0.06 * (k - 1)))
+                ys.append(max(rho, 1e-6))
+        ax.scatter(xs, ys, s=14, alpha=0.6, label=m)
+    lo, hi = min(o["risk_per_level"] for o in ops), max(o["risk_per_level"] for o in ops)
+    ax.plot([lo / 2, hi * 2], [lo / 2, hi * 2], color="grey", lw=0.8, ls="--", label="ρ̂ = ρ")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("operator's trade-off ρ (reward per risk level)")
+    ax.set_ylabel("learned ρ̂ (each source seed; ≤ 0 drawn at 1e-6)")
+    ax.legend(fontsize=8)
+    _save(fig, folder / "rho_hat.png")
+    plt.close(fig)
+    fixed = res["settings"]["fixed_method"]
+    rows = {(r["operator"], r["method"]): r for r in res["summary"]["runs"]}
+    base = {(b["baseline"], b["operator"]): b for b in res["summary"]["baselines"]}
+    series = [(f"{fixed} (median over seeds)", lambda o: rows[(o, fixed)]["regret"]["median"])]
+    for name in ("best_guess", "sign_only", "astar"):
+        series.append((name, lambda o, n=name: base[(n, o)]["regret"]["interval"]["mean"]))
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    width = 0.8 / len(series)
+    for k, (label, get) in enumerate(series):
+        vals = [get(o["name"]) or 0.0 for o in ops]
+        ax.bar([i + k * width for i in range(len(ops))], vals, width, label=label)
+    ax.set_xticks([i + 0.4 - width / 2 for i in range(len(ops))], [o["name"] for o in ops])
+    ax.set_ylabel("regret (0: the operator's choice, 1: A*)")
+    ax.legend(fontsize=8)
+    _save(fig, folder / "regret.png")
+    plt.close(fig)
+    return ["rho_hat.png", "regret.png"]
+
+
 def run(args: Any) -> int:
     """``eirl transfer --protocol tradeoff``."""
     if args.episodes < 1 or args.episodes >= 2**63:
         raise ValueError(f"--episodes must be in 1..2**63-1, got {args.episodes}")
     if not 0 <= args.jobs < 2**16:
         raise ValueError(f"--jobs must be in 0..65535 (0: all cores), got {args.jobs}")
-    for m in args.methods:
+    for m in args.methods or []:
         if m not in METHODS:
             raise ValueError(f"--methods: unknown method {m!r}; use {', '.join(METHODS)}")
     cfg = config(
@@ -242,10 +290,11 @@ def run(args: Any) -> int:
     with stages.atomic_dir(args.out, args.force) as tmp:
         stages.write_atomic(Path(tmp) / "results.json", json.dumps(res, indent=1, sort_keys=True) + "\n")
         stages.write_atomic(Path(tmp) / "timings.json", json.dumps({"total_s": elapsed}) + "\n")
-        stages.write_atomic(Path(tmp) / "report.md", report_md(res))
+        names = figures(Path(tmp), res)
+        stages.write_atomic(Path(tmp) / "report.md", report_md(res) + "".join(f"\n![{n}]({n})\n" for n in names))
     for line in claims(res):
         print(line)
-    print(f"wrote {args.out}/ (report.md, results.json) in {elapsed:.1f} s")
+    print(f"wrote {args.out}/ (report.md, results.json, figures) in {elapsed:.1f} s")
     return 0
 
 

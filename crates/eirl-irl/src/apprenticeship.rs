@@ -278,22 +278,9 @@ pub fn apprenticeship_pooled(
 ) -> Result<ApprenticeshipReport> {
     let start = Instant::now();
     params.check()?;
-    let Some(first) = maps.first() else {
-        return Err(Error::InvalidParameter {
-            name: "maps",
-            value: "[]".into(),
-            why: "at least one map is needed",
-        });
-    };
-    let k = first.features.k();
+    let k = crate::features::pooled_k(maps.iter().map(|m| (m.features, m.world.map())))?;
+    let first = &maps[0];
     for m in maps {
-        m.features.check_map(m.world.map())?;
-        if m.features.k() != k {
-            return Err(Error::BadFeatures {
-                what: "pooled features",
-                why: format!("{} features on one map, {k} on another", m.features.k()),
-            });
-        }
         if !(m.weight >= 0.0 && m.weight.is_finite()) {
             return Err(Error::InvalidParameter {
                 name: "weight",

@@ -191,6 +191,30 @@ pub(crate) fn distance(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
 }
 
+/// Checks the maps of a pooled learner: at least one, each map's features fit its map, and the
+/// same `k` on every map; returns `k`.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] for no map; [`Error::BadFeatures`] for features that do not fit
+/// their map or a `k` that differs.
+pub(crate) fn pooled_k<'a>(maps: impl IntoIterator<Item = (&'a Features, &'a GridMap)>) -> Result<usize> {
+    let mut k = None;
+    for (features, map) in maps {
+        features.check_map(map)?;
+        match k {
+            None => k = Some(features.k()),
+            Some(k0) if k0 != features.k() => {
+                return Err(Error::BadFeatures {
+                    what: "pooled features",
+                    why: format!("{} features on one map, {k0} on another", features.k()),
+                });
+            }
+            Some(_) => {}
+        }
+    }
+    k.ok_or(Error::InvalidParameter { name: "maps", value: "[]".into(), why: "at least one map is needed" })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

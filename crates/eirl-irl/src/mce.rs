@@ -419,23 +419,9 @@ fn pooled_objective(
 /// Checks the pooled maps and returns each map's `(μ_E, μ_E − φ(s₀))`.
 fn pooled_targets(maps: &[MceMap<'_>], params: &MceParams) -> Result<Vec<(Vec<f64>, Vec<f64>)>> {
     params.check()?;
-    let Some(first) = maps.first() else {
-        return Err(Error::InvalidParameter {
-            name: "maps",
-            value: "[]".into(),
-            why: "at least one map is needed",
-        });
-    };
-    let k = first.features.k();
+    crate::features::pooled_k(maps.iter().map(|m| (m.features, m.world.map())))?;
     maps.iter()
         .map(|m| {
-            m.features.check_map(m.world.map())?;
-            if m.features.k() != k {
-                return Err(Error::BadFeatures {
-                    what: "pooled features",
-                    why: format!("{} features on one map, {k} on another", m.features.k()),
-                });
-            }
             if !(m.weight > 0.0 && m.weight.is_finite()) {
                 return Err(Error::InvalidParameter {
                     name: "weight",
