@@ -390,16 +390,20 @@ def atomic_file(out: Path, force: bool = False) -> Iterator[Path]:
             remove_created(made)
 
 
+def _write_all(fd: int, data: str | bytes) -> None:
+    """Writes all of ``data`` to ``fd`` and closes it (a short write is continued, not lost)."""
+    try:
+        view = memoryview(data.encode() if isinstance(data, str) else data)
+        while view:
+            view = view[os.write(fd, view) :]
+    finally:
+        os.close(fd)
+
+
 def write_file(out: Path, data: str | bytes, force: bool = False) -> None:
     """Writes ``data`` to the output file ``out`` by :func:`atomic_file`."""
     with atomic_file(out, force) as tmp:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-        try:
-            view = memoryview(data.encode() if isinstance(data, str) else data)
-            while view:
-                view = view[os.write(fd, view) :]
-        finally:
-            os.close(fd)
+        _write_all(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644), data)
 
 
 def write_atomic(path: Path, data: str | bytes) -> None:
@@ -408,12 +412,7 @@ def write_atomic(path: Path, data: str | bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=TMP_PREFIX)
     try:
-        try:
-            view = memoryview(data.encode() if isinstance(data, str) else data)
-            while view:
-                view = view[os.write(fd, view) :]
-        finally:
-            os.close(fd)
+        _write_all(fd, data)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
