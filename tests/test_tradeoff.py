@@ -192,3 +192,13 @@ def test_a_mistyped_ray_address_is_a_prompt_one_line_error() -> None:
     with pytest.raises(ConnectionError, match="nothing answers"):
         check_reachable("127.0.0.1:1", timeout=5)
     assert time.monotonic() - start < 30
+
+
+def test_explicit_source_maps_and_the_goal_only_expert_set() -> None:
+    cfg = tradeoff.config(**{**SMALL, "train_maps": ["random:10:0.7:900-901"], "expert_set": "goal"})
+    res = tradeoff.run_benchmark(cfg)
+    for r in res["runs"]:
+        assert r["source_maps"] == ["random:10:0.7:900", "random:10:0.7:901"]
+        assert r["trajectories"] == r["reached_goal"]  # only the goal-reaching trials are kept
+    mce = [r for r in res["runs"] if r["method"] == "mce" and r["operator"]["risk_per_level"] == 0.3]
+    assert all(r["learned"]["rho_hat"] > 0 for r in mce)

@@ -695,6 +695,12 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--fixed-method", default=None, help="tradeoff: the method fixed in advance (default mce)")
     p.add_argument("--no-paper", action="store_true", help="tradeoff: skip the paper-protocol row")
     p.add_argument(
+        "--expert-set",
+        choices=("all", "goal"),
+        default=None,
+        help="tradeoff: learn from every trajectory (all, default) or only those that reached the goal",
+    )
+    p.add_argument(
         "--executor",
         choices=("serial", "process", "ray"),
         default=None,
@@ -741,7 +747,15 @@ def run(args: argparse.Namespace) -> int:
     """``eirl transfer``: validates every option, runs, then writes the folder atomically."""
     from .demo import find_decoder
 
-    tradeoff_only = ("operator_risk", "source_seeds", "methods", "fixed_method", "executor", "ray_address")
+    tradeoff_only = (
+        "operator_risk",
+        "source_seeds",
+        "methods",
+        "fixed_method",
+        "executor",
+        "ray_address",
+        "expert_set",
+    )
     if args.protocol == "tradeoff":
         from .train.cli import check_executor
 

@@ -274,6 +274,7 @@ def run(args: Any) -> int:
         train_maps=args.train_maps,
         episodes=args.episodes,
         paper_protocol=not args.no_paper,
+        **({"expert_set": args.expert_set} if args.expert_set else {}),
     )
     stages.check_out_dir(args.out, args.force)
     if not args.quiet:
