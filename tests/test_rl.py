@@ -188,3 +188,20 @@ def test_value_iteration_bad_options_are_typed_errors() -> None:
     assert abs(values[0] - 1.0) < 1e-9
     with pytest.raises(eirl.GridWorldError, match="init"):
         eirl.value_iteration(world, init=np.zeros(3))
+
+
+@pytest.mark.parametrize("wind", [1e-12, 1e-17, 1e-300])
+def test_tiny_winds_give_a_distribution_or_say_what_to_do(wind: float) -> None:
+    """A cycling policy leaves its cycle only through the wind: the exact infinite-horizon solve
+    must return a distribution or a one-line error naming the alternatives, never a silently wrong
+    answer; the step-limited evaluation always works."""
+    world = eirl.GridWorld(eirl.GridMap.builtin("4x4"), wind=wind)
+    cycling = [0] * 16  # LEFT everywhere: the start bumps into the wall forever
+    try:
+        ev = eirl.evaluate(world, cycling, horizon=None)
+    except eirl.PlanningError as e:
+        assert "horizon" in str(e) and "rollouts" in str(e) and "\n" not in str(e)
+    else:
+        assert ev.success_rate + ev.hole_rate + ev.truncation_rate == pytest.approx(1.0, abs=1e-6)
+    ev = eirl.evaluate(world, cycling, horizon="limit")
+    assert ev.success_rate + ev.hole_rate + ev.truncation_rate == pytest.approx(1.0, abs=1e-9)

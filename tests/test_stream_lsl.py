@@ -33,8 +33,9 @@ class Outlet:
         chunk: int = 32,
         pace: float = 0.0,
         linger: bool = True,
+        name: str | None = None,
     ):
-        self.name = f"eirl-test-{uuid.uuid4().hex[:12]}"
+        self.name = name or f"eirl-test-{uuid.uuid4().hex[:12]}"
         info = pylsl.StreamInfo(self.name, "EEG", channels, rate, "float32", self.name)
         self.outlet = pylsl.StreamOutlet(info, chunk_size=chunk)
         self.x, self.channels, self.chunk, self.pace, self.linger = x, channels, chunk, pace, linger
@@ -183,3 +184,37 @@ def test_lsl_name_that_resolves_to_nothing(tmp_path: Path) -> None:
     r = stream("--source", f"lsl:eirl-nothing-{uuid.uuid4().hex[:8]}", "--timeout", "1", cwd=tmp_path)
     assert r.returncode == 2 and "no LSL stream named" in r.stderr and "within 1 s" in r.stderr, r.stderr
     assert time.monotonic() - t < TIMEOUT
+
+
+@pytest.mark.parametrize("timeout", ["inf", "1e300"])
+def test_lsl_an_infinite_timeout_waits_for_a_stream_that_appears_later(
+    tmp_path: Path, recording: Path, timeout: str
+) -> None:
+    import sys
+
+    from test_stream import MODEL
+
+    x = samples_of(recording)[:2048]
+    name = f"eirl-late-{uuid.uuid4().hex[:8]}"
+    args = ["--source", f"lsl:{name}", "--timeout", timeout, "--max-samples", str(x.size), "--out", "late.mcap"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "eirl.cli", "stream", "--decoder", str(MODEL), "--quiet", *args],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    outlet = None
+    try:
+        time.sleep(3)  # the stream appears only now
+        assert proc.poll() is None, proc.communicate()[1]
+        outlet = Outlet(x, pace=32 / RATE / 4, name=name)
+        _, err = proc.communicate(timeout=TIMEOUT)
+    finally:
+        if outlet is not None:
+            outlet.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, err
+    assert (tmp_path / "late.mcap").exists()

@@ -156,8 +156,10 @@ class LslSource:
         from pylsl.util import TimeoutError as LslTimeoutError
 
         self.pylsl, self.name, self.timeout, self.lost = pylsl, f"lsl:{name}", timeout, LostError
+        # liblsl gives up at once on an infinite (or huge) timeout: its own "forever" is 3.2e7 s.
+        wait = min(timeout, float(getattr(pylsl, "FOREVER", 32_000_000.0)))
         with _liblsl_info_dropped():  # liblsl's first call logs "INFO| Loaded default config"
-            found = pylsl.resolve_byprop("name", name, minimum=1, timeout=timeout)
+            found = pylsl.resolve_byprop("name", name, minimum=1, timeout=wait)
         if not found:
             raise StreamError(f"no LSL stream named {name!r} found within {timeout:g} s (is its outlet running?)")
         info = found[0]
@@ -176,8 +178,8 @@ class LslSource:
         self.rate, self.channel = srate, channel or 0
         self.inlet = pylsl.StreamInlet(info, max_buflen=60, recover=False)
         try:
-            self.inlet.open_stream(timeout=timeout)
-            self.offset = self.inlet.time_correction(timeout=timeout)
+            self.inlet.open_stream(timeout=wait)
+            self.offset = self.inlet.time_correction(timeout=wait)
         except LslTimeoutError:
             self.close()
             raise StreamError(f"LSL stream {name!r} did not open within {timeout:g} s") from None

@@ -139,7 +139,9 @@ pub(crate) fn rl_err(e: eirl_rl::Error) -> PyErr {
     use eirl_rl::Error;
     match e {
         Error::GridWorld(g) => gridworld_err(g),
-        Error::Unreachable { .. } | Error::NotConverged { .. } => PlanningError::new_err(e),
+        Error::Unreachable { .. } | Error::NotConverged { .. } | Error::IllConditioned { .. } => {
+            PlanningError::new_err(e)
+        }
         _ => invalid(e),
     }
 }

@@ -65,6 +65,15 @@ pub enum Error {
         /// The tolerance asked for.
         tol: f64,
     },
+    /// An exact solve whose system is too close to singular for float64 (e.g. a policy that
+    /// leaves a cycle only through a wind below 1e-9): its answer would not be a distribution.
+    #[error("{what}: {why}")]
+    IllConditioned {
+        /// What was being solved.
+        what: &'static str,
+        /// Why, and what to do instead.
+        why: String,
+    },
 }
 
 /// `Result` with this crate's [`Error`].

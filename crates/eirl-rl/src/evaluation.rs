@@ -482,9 +482,16 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
         }
     }
     let mut visits = vec![0.0; nc];
+    let ill = |why: String| Error::IllConditioned {
+        what: "the exact infinite-horizon evaluation",
+        why: format!(
+            "{why}; the policy's chain leaves its cycles with probabilities near float64 resolution (a \
+             tiny wind?): evaluate with the world's step limit (horizon=\"limit\") or with rollouts"
+        ),
+    };
     let sol = sys.solve(&b, &mut visits, SOLVE_TOL, 20_000)?;
     let Some(_) = sol else {
-        return Err(Error::NotConverged { iterations: 20_000, residual: f64::NAN, tol: SOLVE_TOL });
+        return Err(ill("its linear solve did not converge in 20000 iterations".into()));
     };
     // The residual in the 1-norm bounds the error of each probability (their vectors ≤ 1).
     let mut r1 = 0.0;
@@ -519,6 +526,11 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
         if trapped_risk {
             mean_risk = f64::INFINITY;
         }
+    }
+    // The outcomes must make a distribution; a near-singular system breaks that silently.
+    let total = success + hole + truncation;
+    if total.is_nan() || (total - 1.0).abs() > 1e-6 {
+        return Err(ill(format!("its outcomes sum to {total} instead of 1")));
     }
     // Rounding can leave a probability a hair below 0.
     Ok(done(success.max(0.0), hole.max(0.0), truncation, steps, mean_risk, r1))
