@@ -191,17 +191,16 @@ def test_value_iteration_bad_options_are_typed_errors() -> None:
 
 
 @pytest.mark.parametrize("wind", [1e-12, 1e-17, 1e-300])
-def test_tiny_winds_give_a_distribution_or_say_what_to_do(wind: float) -> None:
-    """A cycling policy leaves its cycle only through the wind: the exact infinite-horizon solve
-    must return a distribution or a one-line error naming the alternatives, never a silently wrong
-    answer; the step-limited evaluation always works."""
+def test_tiny_winds_are_solved_exactly(wind: float) -> None:
+    """A cycling policy leaves its cycle only through the wind: the exact infinite-horizon
+    evaluation still gives a distribution (the elimination keeps exits below float64's resolution),
+    and the expected steps grow as 1/wind; the step-limited evaluation agrees that nothing ends."""
     world = eirl.GridWorld(eirl.GridMap.builtin("4x4"), wind=wind)
-    cycling = [0] * 16  # LEFT everywhere: the start bumps into the wall forever
-    try:
-        ev = eirl.evaluate(world, cycling, horizon=None)
-    except eirl.PlanningError as e:
-        assert "horizon" in str(e) and "rollouts" in str(e) and "\n" not in str(e)
-    else:
-        assert ev.success_rate + ev.hole_rate + ev.truncation_rate == pytest.approx(1.0, abs=1e-6)
-    ev = eirl.evaluate(world, cycling, horizon="limit")
+    cycling = [0] * 16  # LEFT everywhere: the start bumps into the wall until the wind pushes it
+    ev = eirl.evaluate(world, cycling, horizon=None)
     assert ev.success_rate + ev.hole_rate + ev.truncation_rate == pytest.approx(1.0, abs=1e-9)
+    assert ev.hole_rate > 0.5 and ev.mean_steps > 0.1 / wind
+    same = eirl.evaluate(eirl.GridWorld(eirl.GridMap.builtin("4x4"), wind=1e-3), cycling, horizon=None)
+    assert ev.success_rate == pytest.approx(same.success_rate, abs=0.01)  # the limit wind → 0⁺
+    limited = eirl.evaluate(world, cycling, horizon="limit")
+    assert limited.truncation_rate == pytest.approx(1.0, abs=1e-6)

@@ -481,7 +481,6 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
             truncation += m;
         }
     }
-    let mut visits = vec![0.0; nc];
     let ill = |why: String| Error::IllConditioned {
         what: "the exact infinite-horizon evaluation",
         why: format!(
@@ -489,38 +488,59 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
              tiny wind?): evaluate with the world's step limit (horizon=\"limit\") or with rollouts"
         ),
     };
+    // Per state that can end: what one visit yields, `[goal, hole, step, risk, trap]`, and its
+    // moves to the other states that can end (in the solve's positions).
+    let mut yields = vec![[0.0f64; 5]; nc];
+    let mut moves: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nc];
+    for (k, &i) in order.iter().enumerate() {
+        if !can_end[k] {
+            continue;
+        }
+        let (c, i) = (cpos[k] as usize, i as usize);
+        let mut trap = 0.0;
+        let (lo, hi) = (chain.offsets[i], chain.offsets[i + 1]);
+        for (&j, &p) in chain.next[lo..hi].iter().zip(&chain.prob[lo..hi]) {
+            let kj = pos[j as usize] as usize;
+            if can_end[kj] {
+                moves[c].push((cpos[kj] as usize, p));
+            } else {
+                trap += p;
+            }
+        }
+        yields[c] = [chain.to_goal[i], chain.to_hole[i], 1.0, chain.risk_in[i], trap];
+    }
+    let outcome_sum = |t: &[f64; 5]| prop.success + prop.hole + truncation + t[0] + t[1] + t[4];
+    let mut visits = vec![0.0; nc];
     let sol = sys.solve(&b, &mut visits, SOLVE_TOL, 20_000)?;
-    let Some(_) = sol else {
-        return Err(ill("its linear solve did not converge in 20000 iterations".into()));
-    };
+    let mut totals = [0.0f64; 5];
     // The residual in the 1-norm bounds the error of each probability (their vectors ≤ 1).
     let mut r1 = 0.0;
-    {
+    if sol.is_some() {
         let mut ax = vec![0.0; nc];
         sys.apply(&visits, &mut ax);
         for (k, &a) in ax.iter().enumerate() {
             r1 += (b[k] - a).abs();
         }
+        for (y, &n) in yields.iter().zip(&visits) {
+            totals.iter_mut().zip(y).for_each(|(t, y)| *t += n * y);
+        }
+    }
+    // A near-singular chain (a cycle the wind leaves with probability 1e-17) defeats the
+    // iterative solve, or leaves outcomes that are not a distribution: solve it by elimination.
+    let sum = outcome_sum(&totals);
+    if sol.is_none() || sum.is_nan() || (sum - 1.0).abs() > 1e-6 {
+        if nc > GTH_MAX {
+            return Err(ill(format!(
+                "its linear solve is inaccurate (outcomes sum to {sum}) on {nc} states, above the {GTH_MAX} of the \
+                 exact elimination"
+            )));
+        }
+        totals = gth_totals(&moves, &yields, &b);
+        r1 = 0.0;
     }
     let (mut success, mut hole, mut steps, mut mean_risk) =
-        (prop.success, prop.hole, prop.steps, prop.mean_risk);
-    for (k, &i) in order.iter().enumerate() {
-        if !can_end[k] {
-            continue;
-        }
-        let n = visits[cpos[k] as usize];
-        let i = i as usize;
-        success += n * chain.to_goal[i];
-        hole += n * chain.to_hole[i];
-        steps += n;
-        mean_risk += n * chain.risk_in[i];
-        let (lo, hi) = (chain.offsets[i], chain.offsets[i + 1]);
-        for (&j, &p) in chain.next[lo..hi].iter().zip(&chain.prob[lo..hi]) {
-            if !can_end[pos[j as usize] as usize] {
-                truncation += n * p;
-            }
-        }
-    }
+        (prop.success + totals[0], prop.hole + totals[1], prop.steps + totals[2], prop.mean_risk + totals[3]);
+    truncation += totals[4];
     if truncation > 0.0 {
         steps = f64::INFINITY;
         if trapped_risk {
@@ -532,8 +552,73 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
     if total.is_nan() || (total - 1.0).abs() > 1e-6 {
         return Err(ill(format!("its outcomes sum to {total} instead of 1")));
     }
-    // Rounding can leave a probability a hair below 0.
-    Ok(done(success.max(0.0), hole.max(0.0), truncation, steps, mean_risk, r1))
+    success = success.max(0.0);
+    hole = hole.max(0.0);
+    // Rounding can leave a probability a hair below 0 (clamped above).
+    Ok(done(success, hole, truncation, steps, mean_risk, r1))
+}
+
+/// The most states [`gth_totals`] eliminates (a dense `n × n` matrix: 32 MiB at 2,048).
+const GTH_MAX: usize = 2048;
+
+/// What the absorbing chain yields from the mass `b`: `Σ_s b_s v_s` with
+/// `v_s = y_s + Σ_t P_st v_t` (`y_s` what one visit yields, `P` the `moves` among the states
+/// that can end), by Grassmann–Taksar–Heyman elimination: every pivot `1 − P_ss` is computed as
+/// the sum of the state's other exits, never by a subtraction, so exits of 1e-17 (a cycle only
+/// a tiny wind leaves) keep their digits. The states are eliminated in the solve's BFS order,
+/// whose band keeps the fill-in small; dense storage, at most [`GTH_MAX`] states.
+fn gth_totals(moves: &[Vec<(usize, f64)>], yields: &[[f64; 5]], b: &[f64]) -> [f64; 5] {
+    let n = moves.len();
+    let mut p = vec![0.0f64; n * n];
+    for (k, row) in moves.iter().enumerate() {
+        for &(j, q) in row {
+            p[k * n + j] += q;
+        }
+    }
+    let mut y = yields.to_vec();
+    let mut pivot = vec![0.0f64; n];
+    for k in 0..n {
+        // The exits of k to states not yet eliminated, and to the absorbing outcomes.
+        let row: Vec<usize> = (k + 1..n).filter(|&j| p[k * n + j] != 0.0).collect();
+        let s = y[k][0] + y[k][1] + y[k][4] + row.iter().map(|&j| p[k * n + j]).sum::<f64>();
+        pivot[k] = s;
+        if s <= 0.0 {
+            continue; // no way out: cannot happen for a state that can end
+        }
+        for i in k + 1..n {
+            let f = p[i * n + k];
+            if f == 0.0 {
+                continue;
+            }
+            let f = f / s;
+            p[i * n + k] = 0.0;
+            for &j in &row {
+                p[i * n + j] += f * p[k * n + j];
+            }
+            let yk = y[k];
+            y[i].iter_mut().zip(&yk).for_each(|(a, b)| *a += f * b);
+        }
+    }
+    // Back substitution: v_k = (y_k + Σ_{j>k} P_kj v_j) / S_k.
+    let mut v = vec![[0.0f64; 5]; n];
+    for k in (0..n).rev() {
+        if pivot[k] <= 0.0 {
+            continue;
+        }
+        let mut acc = y[k];
+        for j in k + 1..n {
+            let q = p[k * n + j];
+            if q != 0.0 {
+                acc.iter_mut().zip(&v[j]).for_each(|(a, b)| *a += q * b);
+            }
+        }
+        v[k] = acc.map(|a| a / pivot[k]);
+    }
+    let mut out = [0.0f64; 5];
+    for (vk, &bk) in v.iter().zip(b) {
+        out.iter_mut().zip(vk).for_each(|(o, x)| *o += bk * x);
+    }
+    out
 }
 
 /// One episode's summary, without allocation: outcome, steps and the sum of risk levels.
@@ -701,4 +786,41 @@ pub fn evaluate_monte_carlo(
         risk_se: Some(se_mean(sums.level, sums.level2, 2.0)),
         unresolved: 0.0,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::gth_totals;
+
+    /// Two states that swap with probability 1 − ε and leave with ε (A to the hole, B to the
+    /// goal): from A, goal and hole are 1/2 each up to ε and the expected steps are 1/ε. At
+    /// ε = 1e-17, 1 − ε rounds to 1: only an elimination that never subtracts gets this right.
+    #[test]
+    fn elimination_keeps_exits_below_float_resolution() {
+        for eps in [0.25, 1e-6, 1e-17, 1e-300] {
+            let moves = vec![vec![(1, 1.0 - eps)], vec![(0, 1.0 - eps)]];
+            let yields = vec![[0.0, eps, 1.0, 0.0, 0.0], [eps, 0.0, 1.0, 0.0, 0.0]];
+            let t = gth_totals(&moves, &yields, &[1.0, 0.0]);
+            let p = 1.0 - eps;
+            let (goal, steps) = (p / (2.0 - eps), (1.0 + p) / (eps * (2.0 - eps)));
+            assert!((t[0] - goal).abs() < 1e-12 && (t[0] + t[1] - 1.0).abs() < 1e-12, "eps {eps}: {t:?}");
+            assert!(((t[2] - steps) / steps).abs() < 1e-9, "eps {eps}: steps {} vs {steps}", t[2]);
+        }
+    }
+
+    /// A chain the iterative solve handles: the elimination gives the same totals.
+    #[test]
+    fn elimination_matches_the_direct_answer_on_a_plain_chain() {
+        // 0 → 1 (0.5), 0 → goal (0.5); 1 → 0 (0.3), 1 → 2 (0.3), 1 → hole (0.4); 2 → trap (1).
+        let moves = vec![vec![(1, 0.5)], vec![(0, 0.3), (2, 0.3)], vec![]];
+        let yields = vec![[0.5, 0.0, 1.0, 2.0, 0.0], [0.0, 0.4, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 4.0, 1.0]];
+        let t = gth_totals(&moves, &yields, &[1.0, 0.0, 0.0]);
+        // Visits: v0 = 1 + 0.3 v1, v1 = 0.5 v0 → v0 = 1/0.85, v1 = 0.5/0.85, v2 = 0.3 v1.
+        let (v0, v1) = (1.0 / 0.85, 0.5 / 0.85);
+        let v2 = 0.3 * v1;
+        let want = [0.5 * v0, 0.4 * v1, v0 + v1 + v2, 2.0 * v0 + 4.0 * v2, v2];
+        for (a, b) in t.iter().zip(&want) {
+            assert!((a - b).abs() < 1e-12, "{t:?} vs {want:?}");
+        }
+    }
 }
