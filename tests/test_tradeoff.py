@@ -202,3 +202,34 @@ def test_explicit_source_maps_and_the_goal_only_expert_set() -> None:
         assert r["trajectories"] == r["reached_goal"]  # only the goal-reaching trials are kept
     mce = [r for r in res["runs"] if r["method"] == "mce" and r["operator"]["risk_per_level"] == 0.3]
     assert all(r["learned"]["rho_hat"] > 0 for r in mce)
+
+
+def test_ctrl_c_stops_the_benchmark_promptly_and_writes_nothing(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    from helpers import sigint_default
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "eirl.cli", "transfer", "--protocol", "tradeoff", "--out", "out"],
+        cwd=tmp_path,
+        preexec_fn=sigint_default,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stderr is not None
+        assert "trade-off benchmark" in proc.stderr.readline()  # the learning has started
+        time.sleep(1.0)
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+        waited = time.monotonic() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert waited < 15, f"Ctrl-C took {waited:.1f} s"  # 2 s on an idle machine; CI's 2 cores may be busy
+    assert [p.name for p in tmp_path.iterdir()] == []

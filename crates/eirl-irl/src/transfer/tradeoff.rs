@@ -1063,6 +1063,15 @@ pub fn target_specs(cfg: &TradeoffConfig) -> Result<Vec<String>> {
     Ok(specs)
 }
 
+/// Runs `f` on a rayon worker with the calling thread's stop flag (`flag`, from
+/// [`limits::stop_flag`]), so that Ctrl-C reaches the loops the work runs on every thread.
+fn within<T>(flag: &Option<std::sync::Arc<std::sync::atomic::AtomicBool>>, f: impl FnOnce() -> T) -> T {
+    match flag {
+        Some(fl) => limits::with_stop_flag(fl.clone(), f),
+        None => f(),
+    }
+}
+
 /// Learns every (operator, seed, method) on the source maps, without targets.
 ///
 /// # Errors
@@ -1071,44 +1080,51 @@ pub fn learn_runs(cfg: &TradeoffConfig) -> Result<Vec<Run>> {
     cfg.check()?;
     let jobs: Vec<(usize, u64)> =
         cfg.source_seeds.iter().flat_map(|&s| (0..cfg.operators.len()).map(move |o| (o, s))).collect();
+    let flag = limits::stop_flag();
     let per_job: Vec<Vec<Run>> = jobs
         .par_iter()
-        .map(|&(o, seed)| -> Result<Vec<Run>> {
-            let op = &cfg.operators[o];
-            let specs = source_specs(cfg, seed)?;
-            let sources = demonstrate(cfg, &specs, op, seed)?;
-            let trajectories = sources.iter().map(|d| d.demos.len()).sum();
-            let reached = sources
-                .iter()
-                .map(|d| d.demos.trajectories.iter().filter(|t| t.reached_goal(d.world.map())).count())
-                .sum();
-            Ok(cfg
-                .methods
-                .iter()
-                .map(|m| {
-                    let (learned, error) = match learn(cfg, m, &sources, seed) {
-                        Ok(l) => (Some(l), None),
-                        Err(e) => (None, Some(e.to_string())),
-                    };
-                    Run {
-                        operator: RunOperator {
-                            name: op.name.clone(),
-                            risk_per_level: op.risk_per_level,
-                            temperature: op.temperature,
-                            feature: op.feature,
-                        },
-                        source_seed: seed,
-                        method: m.clone(),
-                        source_maps: specs.clone(),
-                        trajectories,
-                        reached_goal: reached,
-                        features: FEATURE_NAMES.iter().map(|s| (*s).to_owned()).collect(),
-                        learned,
-                        error,
-                        targets: Vec::new(),
-                    }
-                })
-                .collect())
+        .map(|&(o, seed)| {
+            within(&flag, || -> Result<Vec<Run>> {
+                limits::check_interrupt()?;
+                let op = &cfg.operators[o];
+                let specs = source_specs(cfg, seed)?;
+                let sources = demonstrate(cfg, &specs, op, seed)?;
+                let trajectories = sources.iter().map(|d| d.demos.len()).sum();
+                let reached = sources
+                    .iter()
+                    .map(|d| d.demos.trajectories.iter().filter(|t| t.reached_goal(d.world.map())).count())
+                    .sum();
+                let runs: Vec<Run> = cfg
+                    .methods
+                    .iter()
+                    .map(|m| {
+                        let (learned, error) = match learn(cfg, m, &sources, seed) {
+                            Ok(l) => (Some(l), None),
+                            Err(e) => (None, Some(e.to_string())),
+                        };
+                        Run {
+                            operator: RunOperator {
+                                name: op.name.clone(),
+                                risk_per_level: op.risk_per_level,
+                                temperature: op.temperature,
+                                feature: op.feature,
+                            },
+                            source_seed: seed,
+                            method: m.clone(),
+                            source_maps: specs.clone(),
+                            trajectories,
+                            reached_goal: reached,
+                            features: FEATURE_NAMES.iter().map(|s| (*s).to_owned()).collect(),
+                            learned,
+                            error,
+                            targets: Vec::new(),
+                        }
+                    })
+                    .collect();
+                // A fit stopped by Ctrl-C is not a failed fit: stop the whole run.
+                limits::check_interrupt()?;
+                Ok(runs)
+            })
         })
         .collect::<Result<_>>()?;
     let mut runs: Vec<Run> = per_job.into_iter().flatten().collect();
@@ -1131,10 +1147,15 @@ pub fn learn_runs(cfg: &TradeoffConfig) -> Result<Vec<Run>> {
 pub fn evaluate_runs(cfg: &TradeoffConfig, runs: &mut [Run], specs: &[String]) -> Result<Vec<TargetReport>> {
     let ctxs: Vec<TargetCtx> =
         specs.par_iter().map(|s| target_ctx(s, &cfg.operators)).collect::<Result<_>>()?;
-    let maps: Vec<TargetReport> =
-        ctxs.par_iter().map(|c| target_report(c, &cfg.operators, cfg.episodes)).collect::<Result<_>>()?;
+    let flag = limits::stop_flag();
+    let maps: Vec<TargetReport> = ctxs
+        .par_iter()
+        .map(|c| within(&flag, || target_report(c, &cfg.operators, cfg.episodes)))
+        .collect::<Result<_>>()?;
     runs.par_iter_mut().try_for_each(|run| -> Result<()> {
-        limits::check_interrupt()?;
+        if limits::stopped(flag.as_ref()) {
+            return Err(eirl_gridworld::Error::Interrupted.into());
+        }
         let op = cfg.operators.iter().position(|o| o.name == run.operator.name).unwrap_or(0);
         let rho = run.learned.as_ref().and_then(|l| l.rho_planned);
         run.targets = ctxs.iter().map(|c| run_target(c, op, rho)).collect::<Result<_>>()?;
@@ -1290,44 +1311,48 @@ pub struct PaperRow {
 fn paper_rows(cfg: &TradeoffConfig, ctxs: &[TargetCtx]) -> Result<Vec<PaperRow>> {
     use super::{ChannelSpec, FeatureKind, Horizon, SourceConfig, learn_from_operators, scaled_reward};
     let paper_op = OperatorType::level(0.5, 0.05);
+    let flag = limits::stop_flag();
     cfg.source_seeds
         .par_iter()
         .map(|&seed| {
-            let src = SourceConfig { seed, ..SourceConfig::default() };
-            let learned =
-                learn_from_operators("eirl", &src, 0.5, &ChannelSpec::perfect(), FeatureKind::Default)?;
-            let outcomes: Vec<(bool, Option<f64>)> = ctxs
-                .iter()
-                .map(|c| -> Result<(bool, Option<f64>)> {
-                    let map = c.world.map();
-                    let length = bfs_distance(map).unwrap_or(1);
-                    let p = Horizon::TimeScaled.planning(src.gamma, learned.source_length, length);
-                    let r = scaled_reward(map, &learned.state_reward(map)?, p.scale);
-                    let vi = value_iteration(
-                        &c.world,
-                        Reward::PerState(&r),
-                        &ViParams { gamma: p.gamma, ..vi_params() },
-                    )?;
-                    let path = greedy_path(&c.world, &vi.policy, 0).0;
-                    let cost = paper_op.cell_costs(map);
-                    let star = cheapest_path(map, &cost).map_or(f64::NAN, |(_, x)| x);
-                    let ca = path_cost(map, &c.astar, &cost).unwrap_or(f64::NAN);
-                    let got = path_cost(map, &path, &cost);
-                    Ok((
-                        got.is_some(),
-                        got.and_then(|x| (ca - star > 1e-9).then(|| (x - star) / (ca - star))),
-                    ))
+            within(&flag, || {
+                limits::check_interrupt()?;
+                let src = SourceConfig { seed, ..SourceConfig::default() };
+                let learned =
+                    learn_from_operators("eirl", &src, 0.5, &ChannelSpec::perfect(), FeatureKind::Default)?;
+                let outcomes: Vec<(bool, Option<f64>)> = ctxs
+                    .iter()
+                    .map(|c| -> Result<(bool, Option<f64>)> {
+                        let map = c.world.map();
+                        let length = bfs_distance(map).unwrap_or(1);
+                        let p = Horizon::TimeScaled.planning(src.gamma, learned.source_length, length);
+                        let r = scaled_reward(map, &learned.state_reward(map)?, p.scale);
+                        let vi = value_iteration(
+                            &c.world,
+                            Reward::PerState(&r),
+                            &ViParams { gamma: p.gamma, ..vi_params() },
+                        )?;
+                        let path = greedy_path(&c.world, &vi.policy, 0).0;
+                        let cost = paper_op.cell_costs(map);
+                        let star = cheapest_path(map, &cost).map_or(f64::NAN, |(_, x)| x);
+                        let ca = path_cost(map, &c.astar, &cost).unwrap_or(f64::NAN);
+                        let got = path_cost(map, &path, &cost);
+                        Ok((
+                            got.is_some(),
+                            got.and_then(|x| (ca - star > 1e-9).then(|| (x - star) / (ca - star))),
+                        ))
+                    })
+                    .collect::<Result<_>>()?;
+                let reached = outcomes.iter().filter(|o| o.0).count();
+                let regret: Vec<Option<f64>> = outcomes.iter().map(|o| o.1).collect();
+                let defined: Vec<f64> = regret.iter().flatten().copied().collect();
+                Ok(PaperRow {
+                    seed,
+                    w: learned.w,
+                    reached_goal: reached as f64 / ctxs.len().max(1) as f64,
+                    mean_regret: mean(&defined),
+                    regret,
                 })
-                .collect::<Result<_>>()?;
-            let reached = outcomes.iter().filter(|o| o.0).count();
-            let regret: Vec<Option<f64>> = outcomes.iter().map(|o| o.1).collect();
-            let defined: Vec<f64> = regret.iter().flatten().copied().collect();
-            Ok(PaperRow {
-                seed,
-                w: learned.w,
-                reached_goal: reached as f64 / ctxs.len().max(1) as f64,
-                mean_regret: mean(&defined),
-                regret,
             })
         })
         .collect()
