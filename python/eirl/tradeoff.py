@@ -11,6 +11,7 @@ command line.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -282,7 +283,7 @@ def run(args: Any) -> int:
         print(
             f"trade-off benchmark: {n} runs (operators x seeds x methods) ...",
             flush=True,
-            file=__import__("sys").stderr,
+            file=sys.stderr,
         )
     start = time.perf_counter()
     executor = getattr(args, "executor", None) or "serial"

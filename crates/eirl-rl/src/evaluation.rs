@@ -488,26 +488,19 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
              tiny wind?): evaluate with the world's step limit (horizon=\"limit\") or with rollouts"
         ),
     };
-    // Per state that can end: what one visit yields, `[goal, hole, step, risk, trap]`, and its
-    // moves to the other states that can end (in the solve's positions).
-    let mut yields = vec![[0.0f64; 5]; nc];
-    let mut moves: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nc];
-    for (k, &i) in order.iter().enumerate() {
-        if !can_end[k] {
-            continue;
-        }
-        let (c, i) = (cpos[k] as usize, i as usize);
-        let mut trap = 0.0;
+    // Per state that can end (in the solve's positions): what one visit yields,
+    // `[goal, hole, step, risk, trap]`; `moves(i)` its moves to the other states that can end.
+    let moves = |i: usize| {
         let (lo, hi) = (chain.offsets[i], chain.offsets[i + 1]);
-        for (&j, &p) in chain.next[lo..hi].iter().zip(&chain.prob[lo..hi]) {
-            let kj = pos[j as usize] as usize;
-            if can_end[kj] {
-                moves[c].push((cpos[kj] as usize, p));
-            } else {
-                trap += p;
-            }
+        chain.next[lo..hi].iter().zip(&chain.prob[lo..hi]).map(|(&j, &p)| (pos[j as usize] as usize, p))
+    };
+    let mut yields = vec![[0.0f64; 5]; nc];
+    for (k, &i) in order.iter().enumerate() {
+        if can_end[k] {
+            let i = i as usize;
+            let trap: f64 = moves(i).filter(|&(kj, _)| !can_end[kj]).map(|(_, p)| p).sum();
+            yields[cpos[k] as usize] = [chain.to_goal[i], chain.to_hole[i], 1.0, chain.risk_in[i], trap];
         }
-        yields[c] = [chain.to_goal[i], chain.to_hole[i], 1.0, chain.risk_in[i], trap];
     }
     let outcome_sum = |t: &[f64; 5]| prop.success + prop.hole + truncation + t[0] + t[1] + t[4];
     let mut visits = vec![0.0; nc];
@@ -535,7 +528,14 @@ fn evaluate_infinite(world: &GridWorld, policy: &[u8]) -> Result<Evaluation> {
                  exact elimination"
             )));
         }
-        totals = gth_totals(&moves, &yields, &b);
+        let mut rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nc];
+        for (k, &i) in order.iter().enumerate() {
+            if can_end[k] {
+                let live = moves(i as usize).filter(|&(kj, _)| can_end[kj]);
+                rows[cpos[k] as usize] = live.map(|(kj, p)| (cpos[kj] as usize, p)).collect();
+            }
+        }
+        totals = gth_totals(&rows, &yields, &b);
         r1 = 0.0;
     }
     let (mut success, mut hole, mut steps, mut mean_risk) =

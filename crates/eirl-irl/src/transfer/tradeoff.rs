@@ -622,11 +622,46 @@ fn laplace(maps: &[MceMap<'_>], params: &MceParams, w: &[f64], rho: f64, n: usiz
     (var >= 0.0).then(|| (rho - 1.96 * var.sqrt(), rho + 1.96 * var.sqrt()))
 }
 
-/// The significance rule of max-margin: `ρ̂`, or 0 when its optimal face contains 0.
-fn planned(rho: Option<f64>, interval: Option<(f64, f64)>) -> Option<f64> {
-    match (rho, interval) {
-        (Some(_), Some((lo, hi))) if lo <= 0.0 && 0.0 <= hi => Some(0.0),
-        (r, _) => r,
+/// `ρ̂ = w₁/w₀`, `None` when `w₀ ≤ 0`.
+fn ratio(w: &[f64]) -> Option<f64> {
+    (w[0] > 0.0).then(|| w[1] / w[0])
+}
+
+impl Learned {
+    /// A method's fit, with `ρ̂` and the trade-off it plans ([`Learned::replan`]).
+    fn new(
+        method: &str,
+        w: Vec<f64>,
+        rho_interval: Option<(f64, f64)>,
+        lr_zero: Option<f64>,
+        status: &str,
+        iterations: usize,
+    ) -> Self {
+        let mut l = Self {
+            w,
+            rho_hat: None,
+            rho_interval,
+            rho_planned: None,
+            lr_zero,
+            status: status.into(),
+            iterations,
+        };
+        l.replan(method);
+        l
+    }
+
+    /// `ρ̂` from `w`, and the significance rules: MCE plans `ρ̂` only when the likelihood-ratio
+    /// statistic exceeds χ²₁'s 95 % point (else 0); max-margin plans 0 when its optimal face
+    /// contains 0; projection plans `ρ̂`.
+    fn replan(&mut self, method: &str) {
+        self.rho_hat = ratio(&self.w);
+        self.rho_planned = match (self.lr_zero, self.rho_interval) {
+            (Some(lr), _) => self.rho_hat.map(|r| if lr > CHI2_95 { r } else { 0.0 }),
+            (None, Some((lo, hi))) if method == "max-margin" && lo <= 0.0 && 0.0 <= hi => {
+                self.rho_hat.map(|_| 0.0)
+            }
+            _ => self.rho_hat,
+        };
     }
 }
 
@@ -641,7 +676,6 @@ fn learn(cfg: &TradeoffConfig, method: &str, sources: &[SourceData], seed: u64) 
         return Err(Error::NoDemonstrations { why: "no trajectory was kept on any source map" });
     }
     let weight = |d: &SourceData| d.demos.len() as f64 / total as f64;
-    let ratio = |w: &[f64]| (w[0] > 0.0).then(|| w[1] / w[0]);
     if method == "mce" {
         let horizon = sources.iter().map(|d| d.world.max_steps()).max().unwrap_or(1);
         let maps: Vec<MceMap<'_>> = sources
@@ -672,16 +706,7 @@ fn learn(cfg: &TradeoffConfig, method: &str, sources: &[SourceData], seed: u64) 
             .collect();
         let r0 = mce_irl_pooled(&maps0, &params)?;
         let lr = 2.0 * total as f64 * (r.objective - r0.objective);
-        let rho_hat = ratio(&r.w);
-        return Ok(Learned {
-            rho_planned: if lr > CHI2_95 { rho_hat } else { rho_hat.map(|_| 0.0) },
-            rho_hat,
-            w: r.w,
-            rho_interval: interval,
-            lr_zero: Some(lr),
-            status: r.status.as_str().into(),
-            iterations: r.iterations,
-        });
+        return Ok(Learned::new(method, r.w, interval, Some(lr), r.status.as_str(), r.iterations));
     }
     let mut mu_e = vec![0.0; 2];
     for d in sources {
@@ -708,26 +733,10 @@ fn learn(cfg: &TradeoffConfig, method: &str, sources: &[SourceData], seed: u64) 
         let (mid, lo, hi) =
             margin_face(&mu_e, &r.mus).ok_or(Error::NoDemonstrations { why: "no learner policy" })?;
         let w = vec![mid.cos(), mid.sin()];
-        return Ok(Learned {
-            lr_zero: None,
-            rho_planned: planned(ratio(&w), Some((lo.tan(), hi.tan()))),
-            rho_hat: ratio(&w),
-            w,
-            rho_interval: Some((lo.tan(), hi.tan())),
-            status: r.status.as_str().into(),
-            iterations: r.iterations,
-        });
+        let face = Some((lo.tan(), hi.tan()));
+        return Ok(Learned::new(method, w, face, None, r.status.as_str(), r.iterations));
     }
-    let w = r.w().to_vec();
-    Ok(Learned {
-        lr_zero: None,
-        rho_planned: ratio(&w),
-        rho_hat: ratio(&w),
-        w,
-        rho_interval: None,
-        status: r.status.as_str().into(),
-        iterations: r.iterations,
-    })
+    Ok(Learned::new(method, r.w().to_vec(), None, None, r.status.as_str(), r.iterations))
 }
 
 // ---- targets ---------------------------------------------------------------------------------
@@ -1140,13 +1149,27 @@ pub fn learn_runs(cfg: &TradeoffConfig) -> Result<Vec<Run>> {
     Ok(runs)
 }
 
+/// The target maps of `specs`, each with what every run is measured against.
+fn target_ctxs(cfg: &TradeoffConfig, specs: &[String]) -> Result<Vec<TargetCtx>> {
+    specs.par_iter().map(|s| target_ctx(s, &cfg.operators)).collect()
+}
+
+/// `run`'s plan of its planned trade-off on every target, evaluated.
+fn plan_targets(cfg: &TradeoffConfig, ctxs: &[TargetCtx], run: &Run) -> Result<Vec<RunTarget>> {
+    let op = cfg.operators.iter().position(|o| o.name == run.operator.name).unwrap_or(0);
+    let rho = run.learned.as_ref().and_then(|l| l.rho_planned);
+    ctxs.iter().map(|c| run_target(c, op, rho)).collect()
+}
+
 /// Plans every run on every target and evaluates it, and every baseline.
 ///
 /// # Errors
 /// A bad map spec; errors of the planners.
 pub fn evaluate_runs(cfg: &TradeoffConfig, runs: &mut [Run], specs: &[String]) -> Result<Vec<TargetReport>> {
-    let ctxs: Vec<TargetCtx> =
-        specs.par_iter().map(|s| target_ctx(s, &cfg.operators)).collect::<Result<_>>()?;
+    evaluate_on(cfg, runs, &target_ctxs(cfg, specs)?)
+}
+
+fn evaluate_on(cfg: &TradeoffConfig, runs: &mut [Run], ctxs: &[TargetCtx]) -> Result<Vec<TargetReport>> {
     let flag = limits::stop_flag();
     let maps: Vec<TargetReport> = ctxs
         .par_iter()
@@ -1156,9 +1179,7 @@ pub fn evaluate_runs(cfg: &TradeoffConfig, runs: &mut [Run], specs: &[String]) -
         if limits::stopped(flag.as_ref()) {
             return Err(eirl_gridworld::Error::Interrupted.into());
         }
-        let op = cfg.operators.iter().position(|o| o.name == run.operator.name).unwrap_or(0);
-        let rho = run.learned.as_ref().and_then(|l| l.rho_planned);
-        run.targets = ctxs.iter().map(|c| run_target(c, op, rho)).collect::<Result<_>>()?;
+        run.targets = plan_targets(cfg, ctxs, run)?;
         Ok(())
     })?;
     Ok(maps)
@@ -1176,9 +1197,7 @@ fn mean(xs: &[f64]) -> Option<f64> {
 /// # Errors
 /// A bad map spec.
 pub fn best_guess(cfg: &TradeoffConfig, specs: &[String]) -> Result<(f64, f64)> {
-    let ctxs: Vec<TargetCtx> =
-        specs.par_iter().map(|s| target_ctx(s, &cfg.operators)).collect::<Result<_>>()?;
-    Ok(best_guess_on(cfg, &ctxs))
+    Ok(best_guess_on(cfg, &target_ctxs(cfg, specs)?))
 }
 
 fn best_guess_on(cfg: &TradeoffConfig, ctxs: &[TargetCtx]) -> (f64, f64) {
@@ -1256,9 +1275,8 @@ pub fn finish_tradeoff(cfg: &TradeoffConfig, mut runs: Vec<Run>) -> Result<Trade
         ));
     }
     runs.sort_by_key(|r| key(r).unwrap_or_default());
-    let mut maps = evaluate_runs(cfg, &mut runs, &specs)?;
-    let ctxs: Vec<TargetCtx> =
-        specs.par_iter().map(|s| target_ctx(s, &cfg.operators)).collect::<Result<_>>()?;
+    let ctxs = target_ctxs(cfg, &specs)?;
+    let mut maps = evaluate_on(cfg, &mut runs, &ctxs)?;
     let (g, worst) = best_guess_on(cfg, &ctxs);
     for (m, c) in maps.iter_mut().zip(&ctxs) {
         m.baselines.insert(
@@ -1269,7 +1287,7 @@ pub fn finish_tradeoff(cfg: &TradeoffConfig, mut runs: Vec<Run>) -> Result<Trade
     let summary = summarize(cfg, &runs, &maps, (g, worst));
     let paper = if cfg.paper_protocol { paper_rows(cfg, &ctxs)? } else { Vec::new() };
     let mut result = TradeoffResult { settings: cfg.clone(), runs, maps, summary, paper, perturbation: None };
-    let values = perturbed_headlines(cfg, &result, PERTURBATION, 10, 0)?;
+    let values = perturbed_on(cfg, &result, &ctxs, PERTURBATION, 10, 0)?;
     let headline = result.summary.targets.iter().find(|t| t.name == "regret").and_then(|t| t.value);
     let max_shift = headline.map(|h| values.iter().map(|v| (v - h).abs()).fold(0.0, f64::max));
     result.perturbation = Some(Perturbation { rel: PERTURBATION, values, max_shift });
@@ -1517,9 +1535,9 @@ fn check_targets(
     t
 }
 
-/// The headline numbers of a result with each fixed-method run's `w` perturbed by relative
-/// noise `rel` (`draws` draws, seeded): per draw, the worst regret target's value and the
-/// largest EPIC. Used by the perturbation test: no headline may rest on a tie below tolerance.
+/// The headline of a result with each fixed-method run's `w` perturbed by relative noise `rel`
+/// (`draws` draws, seeded): per draw, the `regret` target's value. Used by the perturbation
+/// check: no headline may rest on a tie below tolerance.
 ///
 /// # Errors
 /// A bad map spec.
@@ -1530,10 +1548,19 @@ pub fn perturbed_headlines(
     draws: usize,
     seed: u64,
 ) -> Result<Vec<f64>> {
-    use rand::{Rng, SeedableRng};
     let specs: Vec<String> = result.maps.iter().map(|m| m.map.clone()).collect();
-    let ctxs: Vec<TargetCtx> =
-        specs.par_iter().map(|s| target_ctx(s, &cfg.operators)).collect::<Result<_>>()?;
+    perturbed_on(cfg, result, &target_ctxs(cfg, &specs)?, rel, draws, seed)
+}
+
+fn perturbed_on(
+    cfg: &TradeoffConfig,
+    result: &TradeoffResult,
+    ctxs: &[TargetCtx],
+    rel: f64,
+    draws: usize,
+    seed: u64,
+) -> Result<Vec<f64>> {
+    use rand::{Rng, SeedableRng};
     (0..draws)
         .map(|d| {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_add(d as u64));
@@ -1544,16 +1571,9 @@ pub fn perturbed_headlines(
                         let z: f64 = rng.random::<f64>() * 2.0 - 1.0;
                         *x *= 1.0 + rel * z;
                     }
-                    l.rho_hat = (l.w[0] > 0.0).then(|| l.w[1] / l.w[0]);
-                    l.rho_planned = match l.lr_zero {
-                        Some(lr) => l.rho_hat.map(|r| if lr > CHI2_95 { r } else { 0.0 }),
-                        None if r.method == "max-margin" => planned(l.rho_hat, l.rho_interval),
-                        None => l.rho_hat,
-                    };
+                    l.replan(&r.method);
                 }
-                let op = cfg.operators.iter().position(|o| o.name == r.operator.name).unwrap_or(0);
-                let rho = r.learned.as_ref().and_then(|l| l.rho_planned);
-                r.targets = ctxs.iter().map(|c| run_target(c, op, rho)).collect::<Result<_>>()?;
+                r.targets = plan_targets(cfg, ctxs, r)?;
             }
             let s = summarize(cfg, &runs, &result.maps, result.summary.best_guess);
             Ok(s.targets.iter().find(|t| t.name == "regret").and_then(|t| t.value).unwrap_or(f64::NAN))
